@@ -1,0 +1,50 @@
+"""Time the spatial state and the planner (pure numpy, CPU).
+
+    .venv/bin/python benchmarks/bench_planning.py
+
+Prints one line per case, then one line of ``name=value`` headline figures (microseconds).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from cableroute.planning import plan_route
+from cableroute.scenario import FixturePoint
+from cableroute.spatial import spatial_state
+
+
+def best_of(fn, repeat: int = 5, number: int = 20) -> float:
+    """Best mean wall time of ``fn()`` over ``repeat`` batches of ``number`` calls, s."""
+    best = np.inf
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        for _ in range(number):
+            fn()
+        best = min(best, (time.perf_counter() - t0) / number)
+    return best
+
+
+def main() -> None:
+    rng = np.random.default_rng(0)
+    figures = {}
+    x = np.linspace(0.0, 0.8, 50)
+    nodes = np.stack([x, 0.05 * np.sin(8 * x), np.zeros(50)], axis=1)
+    for k in (6, 50):
+        fixtures = np.stack([rng.uniform(0, 0.8, k), rng.uniform(-0.1, 0.1, k)], axis=1)
+        t = best_of(lambda f=fixtures: spatial_state(nodes, f, cable_radius=0.006))
+        print(f"spatial_state N=50 K={k}: {t * 1e6:.1f} us")
+        figures[f"spatial_N50_K{k}_us"] = t * 1e6
+    for k in (20, 200, 2000):
+        pts = [FixturePoint(f"F{i}", (i * 1e-3, 0.0), 1, f"F{i}", "single") for i in range(k)]
+        cur, goal = rng.choice([-1, 1], k), rng.choice([-1, 1], k)
+        t = best_of(lambda p=pts, c=cur, g=goal: plan_route(c, g, p), number=3)
+        print(f"plan_route K={k} ({int(np.sum(cur != goal))} steps): {t * 1e6:.1f} us")
+        figures[f"plan_K{k}_us"] = t * 1e6
+    print(" ".join(f"{name}={value:.1f}" for name, value in figures.items()))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,28 @@
+"""cableroute: robotic cable routing with spatial representation.
+
+The top-level package imports nothing heavy (no MuJoCo, no torch); import the parts you need:
+``cableroute.spatial``, ``cableroute.planning``, ``cableroute.scenario``, ``cableroute.sim``, ...
+"""
+
+from __future__ import annotations
+
+__version__ = "0.1.0"
+
+from cableroute.errors import (
+    CableRouteError,
+    PerceptionError,
+    PlanningError,
+    PrimitiveError,
+    ScenarioError,
+    SimulationError,
+)
+
+__all__ = [
+    "__version__",
+    "CableRouteError",
+    "PerceptionError",
+    "PlanningError",
+    "PrimitiveError",
+    "ScenarioError",
+    "SimulationError",
+]

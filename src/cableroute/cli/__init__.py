@@ -1,0 +1,1 @@
+"""Command-line interface: ``cableroute <command>``; one thin module per command."""

@@ -1,0 +1,56 @@
+"""``cableroute``: entry point that dispatches to one module per subcommand.
+
+Examples::
+
+    cableroute demo                       # route the default scenario, write out/demo.mp4 + .png
+    cableroute scene paper-1 --out scene.png
+    cableroute plan paper-2
+    cableroute route paper-1 --policy rule --seed 3 --video out/ep.mp4 --json out/ep.json
+    cableroute scenarios                  # list the shipped scenarios
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from cableroute.errors import CableRouteError
+
+COMMANDS = {
+    "demo": "cableroute.cli.demo",
+    "scene": "cableroute.cli.scene",
+    "plan": "cableroute.cli.plan",
+    "route": "cableroute.cli.route",
+    "scenarios": "cableroute.cli.scenarios",
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser with every subcommand registered."""
+    parser = argparse.ArgumentParser(prog="cableroute", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    for name, module in COMMANDS.items():
+        mod = importlib.import_module(module)
+        p = sub.add_parser(name, help=mod.HELP, description=mod.__doc__,
+                           formatter_class=argparse.RawDescriptionHelpFormatter)
+        mod.add_arguments(p)
+        p.set_defaults(_run=mod.run)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the CLI; user errors print one line and exit with status 2."""
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args._run(args) or 0)
+    except CableRouteError as exc:
+        print(f"cableroute {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"cableroute {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

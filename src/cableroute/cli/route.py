@@ -1,0 +1,70 @@
+"""Run one routing episode in simulation and write its record as JSON.
+
+Examples::
+
+    cableroute route default --policy rule --seed 0 --json out/ep.json
+    cableroute route paper-3 --policy heatmap --closed-loop --video out/ep.mp4 --picture out/ep.png
+    cableroute route paper-1 --perception estimated --seed 2
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+HELP = "run one episode and write its JSON record"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("scenario", help="shipped scenario name or path to a .toml file")
+    p.add_argument("--policy", default="rule", help="rule | regression | heatmap (default: rule)")
+    p.add_argument("--seed", type=int, default=0, help="trial seed (jitter, sensor noise)")
+    p.add_argument("--perception", default="ground_truth", choices=["ground_truth", "estimated"])
+    p.add_argument("--closed-loop", action="store_true", help="re-plan after every step")
+    p.add_argument("--video", default=None, help="write an MP4 or GIF of the episode")
+    p.add_argument("--picture", default=None, help="write a PNG of the final state")
+    p.add_argument("--json", default=None, help="write the episode record here (default: stdout)")
+
+
+def print_step(rec) -> None:
+    """One progress line per executed step."""
+    s = rec.step
+    outcome = "ok" if rec.failure_mode is None else f"failure {rec.failure_mode}: {rec.detail}"
+    strain = rec.monitor.get("max_edge_strain", 0.0)
+    print(f"  step {s['index'] + 1}: {s['primitive']:<6} {s['fixture']:<10} -> {outcome} "
+          f"(max strain {strain:.1%}, {rec.wall_time:.1f} s)", file=sys.stderr, flush=True)
+
+
+def print_outcome(record) -> None:
+    """The outcome summary line(s)."""
+    verdict = "SUCCESS" if record.success else f"FAILED (mode {record.failure_mode or '-'})"
+    print(f"{record.scenario} / {record.policy}: {verdict} in {len(record.steps)} steps, "
+          f"{record.wall_time:.1f} s wall, {record.sim_time:.1f} s simulated", file=sys.stderr)
+    if record.failure_detail or record.error:
+        print(f"  {record.error or record.failure_detail}", file=sys.stderr)
+
+
+def run(args: argparse.Namespace) -> int:
+    from cableroute.evaluation.episode import run_episode
+    from cableroute.execution import ExecutionConfig
+
+    print(f"routing {args.scenario} with the {args.policy} policy (seed {args.seed}) ...", file=sys.stderr)
+    out = run_episode(
+        args.scenario, args.policy, seed=args.seed, perception=args.perception,
+        config=ExecutionConfig(closed_loop=args.closed_loop),
+        video=args.video, picture=args.picture, on_step=print_step,
+    )
+    print_outcome(out.record)
+    text = json.dumps(out.record.to_dict(), indent=1)
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(text)
+        print(f"record: {args.json}", file=sys.stderr)
+    else:
+        print(text)
+    for label, path in (("video", out.video), ("picture", out.picture)):
+        if path:
+            print(f"{label}: {path}", file=sys.stderr)
+    return 0 if out.record.success else 1

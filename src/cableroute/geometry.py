@@ -1,0 +1,73 @@
+"""Small geometry helpers shared by the simulator, perception and primitives (pure numpy)."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+
+def polyline_lengths(points: NDArray[np.floating]) -> NDArray[np.float64]:
+    """Cumulative arc length of a polyline.
+
+    Args:
+        points: (M, D) ordered points.
+
+    Returns:
+        (M,) arc length from the first point to each point, in the points' units.
+    """
+    pts = np.asarray(points, dtype=np.float64)
+    seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    return np.concatenate([[0.0], np.cumsum(seg)])
+
+
+def resample_polyline(points: NDArray[np.floating], n: int) -> NDArray[np.float64]:
+    """Resample an ordered polyline to ``n`` points equally spaced in arc length.
+
+    The first and last points are kept; interpolation is linear between input points.
+
+    Args:
+        points: (M, D) ordered points, M >= 2.
+        n: number of output points, n >= 2.
+
+    Returns:
+        (n, D) points.
+    """
+    pts = np.asarray(points, dtype=np.float64)
+    if pts.ndim != 2 or pts.shape[0] < 2:
+        raise ValueError(f"resample_polyline needs an (M>=2, D) array, got shape {pts.shape}")
+    if n < 2:
+        raise ValueError(f"resample_polyline needs n >= 2, got {n}")
+    s = polyline_lengths(pts)
+    if s[-1] <= 0.0:
+        return np.repeat(pts[:1], n, axis=0)
+    targets = np.linspace(0.0, s[-1], n)
+    out = np.empty((n, pts.shape[1]))
+    for d in range(pts.shape[1]):
+        out[:, d] = np.interp(targets, s, pts[:, d])
+    return out
+
+
+def tangents(points: NDArray[np.floating]) -> NDArray[np.float64]:
+    """Unit tangents of an ordered polyline by central differences (one-sided at the ends).
+
+    Args:
+        points: (M, D) ordered points, M >= 2.
+
+    Returns:
+        (M, D) unit vectors (zero where the local segment has zero length).
+    """
+    pts = np.asarray(points, dtype=np.float64)
+    t = np.gradient(pts, axis=0)
+    norm = np.linalg.norm(t, axis=1, keepdims=True)
+    return np.divide(t, norm, out=np.zeros_like(t), where=norm > 1e-12)
+
+
+def rotation_z(yaw: float) -> NDArray[np.float64]:
+    """3x3 rotation matrix about +z by ``yaw`` radians."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def wrap_angle(angle: float) -> float:
+    """Wrap an angle in radians to [-pi, pi)."""
+    return float((angle + np.pi) % (2.0 * np.pi) - np.pi)

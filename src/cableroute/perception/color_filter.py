@@ -1,0 +1,165 @@
+"""HSV colour filter: the hand-tuned-once baseline that labels the red-rope training frames.
+
+The paper (Sec. IV-A1) tunes a colour filter once for a red rope and uses it to make the
+segmentation masks of recorded frames; the U-Net trained on those frames (with recolouring
+augmentation) then replaces the filter. Hue uses OpenCV's 0..179 scale (degrees / 2); saturation
+and value use 0..255.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from cableroute.errors import PerceptionError
+
+
+@dataclass(frozen=True)
+class HSVThresholds:
+    """A pixel is "cable" when its hue lies in any of ``hue_ranges`` and S, V are in range.
+
+    Attributes:
+        hue_ranges: inclusive (low, high) hue intervals on OpenCV's 0..179 scale; red wraps
+            around 0, so it needs two intervals.
+        sat_min, sat_max: inclusive saturation bounds, 0..255.
+        val_min, val_max: inclusive value (brightness) bounds, 0..255.
+    """
+
+    hue_ranges: tuple[tuple[int, int], ...]
+    sat_min: int
+    val_min: int
+    sat_max: int = 255
+    val_max: int = 255
+
+    def __post_init__(self) -> None:
+        if not self.hue_ranges:
+            raise PerceptionError("HSVThresholds needs at least one hue range")
+        for lo, hi in self.hue_ranges:
+            if not (0 <= lo <= hi <= 179):
+                raise PerceptionError(
+                    f"hue range ({lo}, {hi}) must satisfy 0 <= low <= high <= 179"
+                )
+        if not (0 <= self.sat_min <= self.sat_max <= 255):
+            raise PerceptionError(
+                f"saturation bounds ({self.sat_min}, {self.sat_max}) not in 0..255"
+            )
+        if not (0 <= self.val_min <= self.val_max <= 255):
+            raise PerceptionError(f"value bounds ({self.val_min}, {self.val_max}) not in 0..255")
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dict (hue ranges as lists)."""
+        d = asdict(self)
+        d["hue_ranges"] = [list(r) for r in self.hue_ranges]
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> HSVThresholds:
+        """Inverse of :meth:`to_dict`; raises PerceptionError on a malformed dict."""
+        try:
+            return cls(
+                hue_ranges=tuple((int(lo), int(hi)) for lo, hi in d["hue_ranges"]),
+                sat_min=int(d["sat_min"]),
+                val_min=int(d["val_min"]),
+                sat_max=int(d.get("sat_max", 255)),
+                val_max=int(d.get("val_max", 255)),
+            )
+        except (KeyError, TypeError, ValueError) as exc:
+            raise PerceptionError(f"malformed colour-filter thresholds {d!r}: {exc}") from exc
+
+
+RED_ROPE = HSVThresholds(hue_ranges=((0, 8), (170, 179)), sat_min=120, val_min=50)
+"""Thresholds for the red rope (cableroute's ``rope-red``, RGB ~ (0.85, 0.08, 0.08)).
+
+Hue within 16 degrees of pure red on both sides of 0 (OpenCV 0..8 and 170..179); saturation
+>= 130 rejects the pink rope (S ~ 135 at hue ~ 165, excluded by hue too), skin, wood and the
+grey table; value >= 40 rejects near-black pixels whose hue is noise. Orange (hue ~ 14) is
+outside the hue ranges.
+"""
+
+
+def _check_rgb(rgb: NDArray[np.uint8]) -> NDArray[np.uint8]:
+    a = np.asarray(rgb)
+    if a.dtype != np.uint8:
+        raise PerceptionError(f"expected a uint8 RGB image, got dtype {a.dtype}")
+    if a.ndim != 3 or a.shape[2] != 3 or a.shape[0] < 1 or a.shape[1] < 1:
+        raise PerceptionError(f"expected an (H, W, 3) RGB image, got shape {a.shape}")
+    return a
+
+
+def hsv_in_range(rgb: NDArray[np.uint8], thresholds: HSVThresholds = RED_ROPE) -> NDArray[np.bool_]:
+    """Raw per-pixel threshold test, without morphological cleanup.
+
+    Args:
+        rgb: (H, W, 3) uint8 RGB image.
+        thresholds: HSV bounds.
+
+    Returns:
+        (H, W) bool, True where the pixel's colour is within the bounds.
+    """
+    a = _check_rgb(rgb)
+    hsv = cv2.cvtColor(np.ascontiguousarray(a), cv2.COLOR_RGB2HSV)
+    out = np.zeros(a.shape[:2], dtype=np.uint8)
+    t = thresholds
+    for lo, hi in t.hue_ranges:
+        part = cv2.inRange(hsv, (lo, t.sat_min, t.val_min), (hi, t.sat_max, t.val_max))
+        out = cv2.bitwise_or(out, part)
+    return out.astype(bool)
+
+
+def clean_mask(
+    mask: NDArray[np.bool_], *, open_px: int = 3, min_area: int = 40
+) -> NDArray[np.bool_]:
+    """Morphological cleanup: open (remove specks), close (fill pinholes), drop small blobs.
+
+    Args:
+        mask: (H, W) bool.
+        open_px: diameter of the elliptical structuring element, px; 0 or 1 disables
+            opening and closing.
+        min_area: connected components (8-connected) smaller than this, px, are removed;
+            0 disables.
+
+    Returns:
+        (H, W) bool.
+    """
+    m = np.asarray(mask).astype(np.uint8)
+    if open_px > 1:
+        k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (open_px, open_px))
+        # Opening with a disc wider than a thin cable would erase it, so keep it small and
+        # close afterwards to reconnect pixels split by specular highlights.
+        m = cv2.morphologyEx(m, cv2.MORPH_OPEN, k)
+        m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, k)
+    if min_area > 0:
+        n, labels, stats, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
+        keep = np.zeros(n, dtype=bool)
+        keep[1:] = stats[1:, cv2.CC_STAT_AREA] >= min_area
+        m = keep[labels].astype(np.uint8)
+    return m.astype(bool)
+
+
+def color_filter_mask(
+    rgb: NDArray[np.uint8],
+    thresholds: HSVThresholds = RED_ROPE,
+    *,
+    open_px: int = 3,
+    min_area: int = 40,
+) -> NDArray[np.bool_]:
+    """Segment a unicolour cable by HSV thresholds plus morphological cleanup.
+
+    Args:
+        rgb: (H, W, 3) uint8 RGB image (not BGR).
+        thresholds: HSV bounds of the cable colour; default: the red rope.
+        open_px: structuring-element diameter of the open/close cleanup, px (0 disables).
+        min_area: minimum area of a kept connected component, px (0 disables).
+
+    Returns:
+        (H, W) bool cable mask.
+
+    Raises:
+        PerceptionError: ``rgb`` is not an (H, W, 3) uint8 array.
+    """
+    raw = hsv_in_range(rgb, thresholds)
+    return clean_mask(raw, open_px=open_px, min_area=min_area)

@@ -1,0 +1,187 @@
+"""Cable point clouds: back-projection of a masked depth image, voxel downsampling, table filter.
+
+All outputs are in the table frame (see :mod:`cableroute.perception.camera_model` for the camera
+conventions), metres.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from cableroute.errors import PerceptionError
+from cableroute.perception.camera_model import CameraIntrinsics, CameraPose
+
+
+def depth_to_points(
+    depth: NDArray[np.floating],
+    mask: NDArray[np.bool_],
+    intrinsics: CameraIntrinsics,
+    pose: CameraPose,
+    *,
+    min_depth: float = 0.1,
+    max_depth: float = 3.0,
+) -> NDArray[np.float64]:
+    """Back-project the masked pixels of a depth image to table-frame points.
+
+    Pixels whose depth is NaN, infinite, zero (no return) or outside ``[min_depth, max_depth]``
+    are dropped.
+
+    Args:
+        depth: (H, W) float z-depth, m (convert raw uint16 millimetre images first).
+        mask: (H, W) bool, True on the cable.
+        intrinsics: camera intrinsics; ``(height, width)`` must equal the image shape.
+        pose: camera pose in the table frame.
+        min_depth, max_depth: valid depth range, m.
+
+    Returns:
+        (M, 3) float64 points, table frame, m, in row-major pixel order.
+
+    Raises:
+        PerceptionError: on wrong shapes or dtypes.
+    """
+    depth = np.asarray(depth)
+    mask = np.asarray(mask)
+    if depth.ndim != 2:
+        raise PerceptionError(f"depth must be an (H, W) array, got shape {depth.shape}")
+    if not np.issubdtype(depth.dtype, np.floating):
+        raise PerceptionError(
+            f"depth must be float metres, got dtype {depth.dtype} (scale raw depth to metres first)"
+        )
+    if mask.shape != depth.shape:
+        raise PerceptionError(f"mask shape {mask.shape} differs from depth shape {depth.shape}")
+    if mask.dtype != np.bool_:
+        raise PerceptionError(f"mask must be a bool array, got dtype {mask.dtype}")
+    if depth.shape != (intrinsics.height, intrinsics.width):
+        raise PerceptionError(
+            f"depth shape {depth.shape} differs from the intrinsics' (height, width) = "
+            f"({intrinsics.height}, {intrinsics.width})"
+        )
+    if not 0.0 <= min_depth < max_depth:
+        raise PerceptionError(f"need 0 <= min_depth < max_depth, got {min_depth}, {max_depth}")
+    with np.errstate(invalid="ignore"):
+        valid = mask & np.isfinite(depth) & (depth >= min_depth) & (depth <= max_depth) & (depth > 0)
+    v, u = np.nonzero(valid)
+    z = depth[v, u].astype(np.float64)
+    pc = np.empty((z.size, 3))
+    pc[:, 0] = (u - intrinsics.cx) * z / intrinsics.fx
+    pc[:, 1] = (v - intrinsics.cy) * z / intrinsics.fy
+    pc[:, 2] = z
+    return pose.camera_to_table(pc)
+
+
+def _check_points(points: NDArray[np.floating], name: str = "points") -> NDArray[np.float64]:
+    pts = np.asarray(points, dtype=np.float64)
+    if pts.ndim != 2 or pts.shape[1] not in (2, 3):
+        raise PerceptionError(f"{name} must be an (M, 2|3) array, got shape {pts.shape}")
+    return pts
+
+
+def voxel_labels(
+    points: NDArray[np.floating], voxel: float
+) -> tuple[NDArray[np.intp], NDArray[np.float64], NDArray[np.int64]]:
+    """Group points by the axis-aligned voxel (edge ``voxel``, m) they fall in.
+
+    Args:
+        points: (M, D) finite points.
+        voxel: voxel edge length, m, > 0.
+
+    Returns:
+        ``(labels, centroids, counts)``: (M,) voxel index of each point, (V, D) centroid of the
+        points in each voxel, (V,) number of points per voxel. Voxels are ordered by their
+        integer grid key, so the result is deterministic.
+    """
+    pts = _check_points(points)
+    if not voxel > 0:
+        raise PerceptionError(f"voxel must be positive, got {voxel}")
+    if pts.shape[0] == 0:
+        return (
+            np.zeros(0, dtype=np.intp),
+            np.zeros((0, pts.shape[1])),
+            np.zeros(0, dtype=np.int64),
+        )
+    keys = np.floor(pts / voxel).astype(np.int64)
+    keys -= keys.min(axis=0)
+    dims = keys.max(axis=0) + 1
+    if float(np.prod(dims.astype(np.float64))) < 2**62:
+        lin = np.ravel_multi_index(tuple(keys.T), tuple(int(d) for d in dims))
+        _, labels, counts = np.unique(lin, return_inverse=True, return_counts=True)
+    else:  # absurdly spread points: fall back to row-unique on the integer keys
+        _, labels, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
+    labels = labels.reshape(-1)
+    sums = np.zeros((counts.size, pts.shape[1]))
+    for d in range(pts.shape[1]):
+        sums[:, d] = np.bincount(labels, weights=pts[:, d], minlength=counts.size)
+    return labels, sums / counts[:, None], counts.astype(np.int64)
+
+
+def voxel_downsample(points: NDArray[np.floating], voxel: float) -> NDArray[np.float64]:
+    """Replace the points in each voxel by their centroid.
+
+    Args:
+        points: (M, D) points, m (non-finite rows are dropped).
+        voxel: voxel edge length, m.
+
+    Returns:
+        (M', D) centroids, M' <= M.
+    """
+    pts = _check_points(points)
+    pts = pts[np.all(np.isfinite(pts), axis=1)]
+    return voxel_labels(pts, voxel)[1]
+
+
+def table_points_filter(
+    points: NDArray[np.floating], z_min: float, z_max: float
+) -> NDArray[np.float64]:
+    """Keep the points whose height above the table lies in ``[z_min, z_max]``.
+
+    Args:
+        points: (M, 3) table frame, m.
+        z_min, z_max: height band, m (e.g. ``-0.01`` and ``0.05`` keeps a cable lying on the table
+            and drops the table surface's depth noise below it and the arms above it).
+
+    Returns:
+        (M', 3) points.
+    """
+    pts = _check_points(points)
+    if pts.shape[1] != 3:
+        raise PerceptionError(f"table_points_filter needs (M, 3) points, got {pts.shape}")
+    if z_min > z_max:
+        raise PerceptionError(f"need z_min <= z_max, got {z_min} > {z_max}")
+    z = pts[:, 2]
+    return pts[(z >= z_min) & (z <= z_max)]
+
+
+def distances_to_chain(
+    points: NDArray[np.floating], nodes: NDArray[np.floating]
+) -> NDArray[np.float64]:
+    """Distance from each point to an ordered chain of nodes (a polyline), vectorised.
+
+    Args:
+        points: (M, D) points, m.
+        nodes: (N, D) ordered chain, N >= 1.
+
+    Returns:
+        (M,) Euclidean distance of each point to the nearest segment of the chain, m.
+    """
+    p = np.asarray(points, dtype=np.float64)
+    x = np.asarray(nodes, dtype=np.float64)
+    if p.ndim != 2 or x.ndim != 2 or p.shape[1] != x.shape[1]:
+        raise PerceptionError(f"need (M, D) points and (N, D) nodes, got {p.shape} and {x.shape}")
+    if x.shape[0] == 0:
+        raise PerceptionError("distances_to_chain needs at least one node")
+    if p.shape[0] == 0:
+        return np.zeros(0)
+    if x.shape[0] == 1:
+        return np.linalg.norm(p - x[0], axis=1)
+    centre = x.mean(axis=0)
+    p = p - centre
+    a = x[:-1] - centre
+    d = np.diff(x, axis=0)
+    dd = np.maximum(np.einsum("kd,kd->k", d, d), 1e-18)
+    # ||p - a - t d||^2 with t clipped to [0, 1], written with matrix products: (M, K) arrays only
+    pa = (p * p).sum(axis=1)[:, None] - 2.0 * (p @ a.T) + (a * a).sum(axis=1)[None, :]
+    pad = p @ d.T - np.einsum("kd,kd->k", a, d)[None, :]
+    t = np.clip(pad / dd, 0.0, 1.0)
+    d2 = pa - 2.0 * t * pad + t * t * dd
+    return np.sqrt(np.maximum(d2.min(axis=1), 0.0))

@@ -1,0 +1,465 @@
+"""Cable initialisation from a point cloud with a multi-resolution Reeb graph (paper Sec. IV-A2).
+
+The chain of nodes is built in five steps:
+
+1. **Fine clusters.** The points are grouped into fine voxels (``fine_voxel``, 1 cm by
+   default). Voxels holding far fewer points than the median voxel are dropped: isolated outlier
+   points and sparse speckle never fill a voxel the way a cable does.
+2. **Neighbourhood graph with gap bridging.** Fine cluster centres closer than
+   ``connect_radius`` are joined. The connected components that remain (a cable split by an
+   occluder, outlier blobs) are joined by a minimum spanning tree over bridges of at most
+   ``max_gap`` between *strand ends* (clusters whose neighbours lie on one side of them) that
+   leave each end within ``max_bridge_angle_deg`` of the strand's outward direction. An MST adds
+   the shortest bridges and never a loop; the end/direction test keeps a gap from being bridged
+   sideways to a parallel strand of the same cable.
+3. **Reeb graph.** The Morse function is the geodesic distance from the fixed end along that
+   graph (Dijkstra from the cluster nearest the known fixed end). Its level sets, sliced every
+   ``voxel`` metres (0.05 m, as in the paper), are split into connected components; each
+   component is one coarse node (the coarse resolution: topology and order) and two coarse
+   nodes are adjacent when a graph edge joins them. Slicing the geodesic distance rather than
+   space keeps two nearby strands of the cable (a U turn, an S) apart, which a plain 5 cm voxel
+   grid would merge. For a cable that does not touch itself the Reeb graph is a path; outlier
+   blobs that survived step 1 and were bridged in step 2 appear as short side branches.
+4. **One smooth path.** A beam search over simple paths of the coarse graph, starting at the
+   coarse node of the fixed end, maximises the cable length covered (points of the visited
+   nodes divided by the points per metre) minus ``w_gap`` times the length of each bridged gap
+   it crosses minus ``w_angle * voxel * (theta / pi) ** 2`` per turn of ``theta`` rad. Side
+   branches cover little and cost a turn and a jump, so they are left out; where the cable
+   touches itself the angle term prefers going straight on. The beam search was chosen over an
+   MST plus longest path because it scores turns and jumps directly and stays exact for the
+   short paths of a Reeb graph (tens of coarse nodes).
+5. **Refinement (the fine resolution).** The fine clusters of the chosen coarse nodes are
+   ordered by their arc-length position on the coarse path (projected on the path segments
+   next to their own coarse node), and a local-linear kernel regression of position on arc length
+   (bandwidth ``smoothing``) gives a smooth centre line without end bias. The fixed end is put
+   first, and the line is resampled to ``n_nodes`` equally spaced nodes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components, dijkstra, minimum_spanning_tree
+from scipy.spatial import cKDTree
+
+from cableroute.errors import PerceptionError
+from cableroute.geometry import polyline_lengths, resample_polyline
+from cableroute.perception.pointcloud import distances_to_chain, voxel_labels
+
+
+@dataclass(frozen=True, eq=False)
+class ReebResult:
+    """Outcome of :func:`initialize_chain`.
+
+    Attributes:
+        nodes: (n_nodes, D) chain ordered from the fixed end, table frame, m; all NaN when
+            ``ok`` is False.
+        ok: whether a chain was found.
+        message: what happened, one line.
+        coverage: fraction of the input points within ``inlier_dist`` of the chain, in [0, 1].
+        length: chain length, m (0 when not ok).
+        n_clusters: fine clusters kept after the density filter.
+        n_coarse: coarse Reeb-graph nodes.
+        n_path: coarse nodes on the chosen path.
+        gaps_bridged: bridges added between disconnected parts.
+    """
+
+    nodes: NDArray[np.float64]
+    ok: bool
+    message: str
+    coverage: float = 0.0
+    length: float = 0.0
+    n_clusters: int = 0
+    n_coarse: int = 0
+    n_path: int = 0
+    gaps_bridged: int = 0
+
+
+def _fail(n_nodes: int, dim: int, message: str, **diag: float | int) -> ReebResult:
+    return ReebResult(np.full((n_nodes, dim), np.nan), False, message, **diag)  # type: ignore[arg-type]
+
+
+def _union_find_mst(
+    n: int, pairs: NDArray[np.intp], weights: NDArray[np.float64]
+) -> NDArray[np.intp]:
+    """Kruskal: indices into ``pairs`` of a minimum spanning forest over ``n`` vertices."""
+    parent = np.arange(n)
+
+    def find(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    chosen = []
+    for k in np.argsort(weights, kind="stable"):
+        a, b = find(int(pairs[k, 0])), find(int(pairs[k, 1]))
+        if a != b:
+            parent[a] = b
+            chosen.append(k)
+    return np.asarray(chosen, dtype=np.intp)
+
+
+def _outward_directions(
+    centres: NDArray[np.float64], radius: float
+) -> tuple[NDArray[np.bool_], NDArray[np.float64]]:
+    """Find the clusters at the end of a strand and the direction pointing out of it.
+
+    A cluster is an end when the centroid of its neighbours within ``radius`` lies off it by
+    more than ``0.3 * radius`` (inside a strand the neighbours surround it); the outward
+    direction points from that centroid to the cluster. Isolated clusters are ends with no
+    direction (zero vector).
+    """
+    n = centres.shape[0]
+    pairs = cKDTree(centres).query_pairs(radius, output_type="ndarray").reshape(-1, 2)
+    a = coo_matrix(
+        (np.ones(2 * len(pairs)), (np.r_[pairs[:, 0], pairs[:, 1]], np.r_[pairs[:, 1], pairs[:, 0]])),
+        shape=(n, n),
+    ).tocsr()
+    deg = np.asarray(a.sum(axis=1)).ravel()
+    mean = (a @ centres) / np.maximum(deg, 1)[:, None]
+    out = np.where(deg[:, None] > 0, centres - mean, 0.0)
+    norm = np.linalg.norm(out, axis=1)
+    is_end = (deg == 0) | (norm > 0.3 * radius)
+    direction = np.divide(out, norm[:, None], out=np.zeros_like(out), where=norm[:, None] > 1e-12)
+    return is_end, direction
+
+
+def _bridge_components(
+    centres: NDArray[np.float64],
+    edges: NDArray[np.intp],
+    max_gap: float,
+    end_radius: float,
+    max_bridge_angle: float,
+) -> tuple[NDArray[np.intp], int]:
+    """Bridge occlusion gaps: join components by their shortest end-to-end links (<= max_gap)
+    that leave each end within ``max_bridge_angle`` of its outward direction, as an MST over
+    components (so bridging never adds a loop and never links the middle of a strand)."""
+    n = centres.shape[0]
+    graph = coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
+    n_comp, comp = connected_components(graph, directed=False)
+    if n_comp <= 1 or max_gap <= 0:
+        return edges, 0
+    is_end, outward = _outward_directions(centres, end_radius)
+    ends = np.flatnonzero(is_end)
+    if len(ends) < 2:
+        return edges, 0
+    cand = cKDTree(centres[ends]).query_pairs(max_gap, output_type="ndarray").reshape(-1, 2)
+    cand = ends[cand]
+    cand = cand[comp[cand[:, 0]] != comp[cand[:, 1]]]
+    if len(cand) == 0:
+        return edges, 0
+    vec = centres[cand[:, 1]] - centres[cand[:, 0]]
+    dist = np.linalg.norm(vec, axis=1)
+    unit = vec / np.maximum(dist, 1e-12)[:, None]
+    cos_max = np.cos(max_bridge_angle)
+    # a zero outward direction (isolated cluster) accepts any bridge
+    ok_a = (np.einsum("kd,kd->k", unit, outward[cand[:, 0]]) >= cos_max) | ~np.any(
+        outward[cand[:, 0]], axis=1
+    )
+    ok_b = (np.einsum("kd,kd->k", -unit, outward[cand[:, 1]]) >= cos_max) | ~np.any(
+        outward[cand[:, 1]], axis=1
+    )
+    cand, dist = cand[ok_a & ok_b], dist[ok_a & ok_b]
+    if len(cand) == 0:
+        return edges, 0
+    # shortest candidate per pair of components
+    ca, cb = np.sort(np.stack([comp[cand[:, 0]], comp[cand[:, 1]]], axis=1), axis=1).T
+    key = ca.astype(np.int64) * n_comp + cb
+    order = np.lexsort((dist, key))
+    first = np.ones(len(order), dtype=bool)
+    first[1:] = key[order][1:] != key[order][:-1]
+    best = order[first]
+    chosen = _union_find_mst(n_comp, np.stack([ca[best], cb[best]], axis=1), dist[best])
+    bridges = cand[best[chosen]]
+    return np.concatenate([edges, bridges], axis=0), len(bridges)
+
+
+def _beam_path(
+    start: int,
+    centroids: NDArray[np.float64],
+    gain: NDArray[np.float64],
+    adjacency: list[list[int]],
+    gaps: dict[tuple[int, int], float],
+    prev_point: NDArray[np.float64] | None,
+    *,
+    spacing: float,
+    w_gap: float,
+    w_angle: float,
+    beam: int,
+) -> list[int]:
+    """Best simple path from ``start`` (see the module docstring for the score)."""
+
+    def turn_cost(a: NDArray[np.float64] | None, b: NDArray[np.float64], c: NDArray[np.float64]) -> float:
+        if a is None:
+            return 0.0
+        u, v = b - a, c - b
+        nu, nv = np.linalg.norm(u), np.linalg.norm(v)
+        if nu < 1e-9 or nv < 1e-9:
+            return 0.0
+        theta = float(np.arccos(np.clip(u @ v / (nu * nv), -1.0, 1.0)))
+        return w_angle * spacing * (theta / np.pi) ** 2
+
+    states: list[tuple[float, list[int]]] = [(float(gain[start]), [start])]
+    best_score, best_path = states[0]
+    while states:
+        grown: list[tuple[float, list[int]]] = []
+        for score, path in states:
+            visited = set(path)
+            last = path[-1]
+            before = centroids[path[-2]] if len(path) > 1 else prev_point
+            for nxt in adjacency[last]:
+                if nxt in visited:
+                    continue
+                gap = gaps.get((min(last, nxt), max(last, nxt)), 0.0)
+                s = (
+                    score
+                    + gain[nxt]
+                    - w_gap * gap
+                    - turn_cost(before, centroids[last], centroids[nxt])
+                )
+                grown.append((s, [*path, nxt]))
+        grown.sort(key=lambda sp: -sp[0])
+        states = grown[:beam]
+        if states and states[0][0] > best_score:
+            best_score, best_path = states[0]
+    return best_path
+
+
+def _arc_positions(
+    pts: NDArray[np.float64], owner: NDArray[np.intp], path_pts: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """Arc-length position of each point on ``path_pts``, projecting each point only on the two
+    segments around its own path vertex ``owner`` (end segments extrapolated)."""
+    seg = np.diff(path_pts, axis=0)
+    seg_len = np.linalg.norm(seg, axis=1)
+    seg_len = np.maximum(seg_len, 1e-12)
+    s0 = polyline_lengths(path_pts)[:-1]
+    n_seg = seg.shape[0]
+    best_t = np.zeros(len(pts))
+    best_d = np.full(len(pts), np.inf)
+    for offset in (-1, 0):
+        k = np.clip(owner + offset, 0, n_seg - 1)
+        a, d, ln = path_pts[k], seg[k], seg_len[k]
+        t = np.einsum("md,md->m", pts - a, d) / ln**2
+        lo = np.where(k == 0, -np.inf, 0.0)
+        hi = np.where(k == n_seg - 1, np.inf, 1.0)
+        t = np.clip(t, lo, hi)
+        dist = np.linalg.norm(pts - a - t[:, None] * d, axis=1)
+        better = dist < best_d
+        best_d[better] = dist[better]
+        best_t[better] = s0[k[better]] + t[better] * ln[better]
+    return best_t
+
+
+def _local_linear(
+    t: NDArray[np.float64],
+    x: NDArray[np.float64],
+    weight: NDArray[np.float64],
+    grid: NDArray[np.float64],
+    bandwidth: float,
+) -> NDArray[np.float64]:
+    """Local-linear Gaussian-kernel regression of x (J, D) on t (J,) evaluated at ``grid``."""
+    dt = t[None, :] - grid[:, None]
+    k = weight[None, :] * np.exp(-0.5 * (dt / bandwidth) ** 2)
+    s0, s1, s2 = k.sum(1), (k * dt).sum(1), (k * dt * dt).sum(1)
+    t0, t1 = k @ x, (k * dt) @ x
+    den = s0 * s2 - s1 * s1
+    safe = den > 1e-12 * np.maximum(s0 * s2, 1e-300)
+    out = t0 / np.maximum(s0, 1e-300)[:, None]
+    out[safe] = (s2[safe, None] * t0[safe] - s1[safe, None] * t1[safe]) / den[safe, None]
+    return out
+
+
+def initialize_chain(
+    points: ArrayLike,
+    fixed_end: ArrayLike,
+    *,
+    n_nodes: int = 50,
+    voxel: float = 0.05,
+    fine_voxel: float = 0.01,
+    connect_radius: float | None = None,
+    max_gap: float = 0.06,
+    max_bridge_angle_deg: float = 60.0,
+    max_start_dist: float = 0.08,
+    min_cluster_frac: float = 0.25,
+    w_gap: float = 1.0,
+    w_angle: float = 1.0,
+    smoothing: float | None = None,
+    beam: int = 32,
+    min_points: int = 20,
+    min_length: float = 0.05,
+    inlier_dist: float = 0.015,
+    include_fixed_end: bool = True,
+) -> ReebResult:
+    """Initialise the cable chain from its point cloud (multi-resolution Reeb graph).
+
+    Args:
+        points: (M, D) cable points, table frame, m (D = 3, or 2 for planar tests).
+        fixed_end: (D,) position of the clamped end, table frame, m; the chain starts there.
+        n_nodes: number of output nodes, >= 2.
+        voxel: coarse resolution: geodesic level-set spacing of the Reeb graph, m.
+        fine_voxel: fine resolution: voxel of the clusters that refine the centre line, m.
+        connect_radius: neighbourhood radius between fine cluster centres, m
+            (default ``1.5 * fine_voxel``; strands closer than this merge).
+        max_gap: longest gap in the points (occlusion) that is bridged, m.
+        max_bridge_angle_deg: a bridge must leave each strand end within this angle of the
+            strand's direction, degrees.
+        max_start_dist: how far the first cluster may be from ``fixed_end``, m.
+        min_cluster_frac: fine voxels with fewer points than this fraction of the median voxel
+            count (and at least 2) are dropped as outliers.
+        w_gap: cost of a bridged gap per metre of gap, in metres of covered cable.
+        w_angle: weight of the turning-angle penalty (see the module docstring).
+        smoothing: bandwidth of the centre-line regression along the arc, m
+            (default ``1.5 * fine_voxel``).
+        beam: beam width of the path search.
+        min_points: fewer valid points than this fail cleanly.
+        min_length: a chain shorter than this fails, m.
+        inlier_dist: distance to the chain under which a point counts as covered, m.
+        include_fixed_end: put ``fixed_end`` itself first on the chain.
+
+    Returns:
+        A :class:`ReebResult`; ``ok`` is False (with a message) on empty, tiny or unusable input.
+
+    Raises:
+        PerceptionError: on wrongly shaped arguments.
+    """
+    pts = np.asarray(points, dtype=np.float64)
+    if pts.ndim != 2 or pts.shape[1] not in (2, 3):
+        raise PerceptionError(f"points must be an (M, 2|3) array, got shape {pts.shape}")
+    dim = pts.shape[1]
+    start_pos = np.asarray(fixed_end, dtype=np.float64).reshape(-1)
+    if start_pos.shape != (dim,) or not np.all(np.isfinite(start_pos)):
+        raise PerceptionError(f"fixed_end must be a finite ({dim},) position, got {start_pos}")
+    if n_nodes < 2:
+        raise PerceptionError(f"n_nodes must be >= 2, got {n_nodes}")
+    if not (voxel > 0 and fine_voxel > 0 and fine_voxel <= voxel):
+        raise PerceptionError(f"need 0 < fine_voxel <= voxel, got {fine_voxel}, {voxel}")
+    pts = pts[np.all(np.isfinite(pts), axis=1)]
+    if len(pts) < min_points:
+        return _fail(n_nodes, dim, f"too few points: {len(pts)} < {min_points}")
+    radius = 1.5 * fine_voxel if connect_radius is None else connect_radius
+    bandwidth = 1.5 * fine_voxel if smoothing is None else smoothing
+
+    # 1. fine clusters, density filter
+    _, centres, counts = voxel_labels(pts, fine_voxel)
+    keep = counts >= max(2.0, min_cluster_frac * float(np.median(counts)))
+    centres, counts = centres[keep], counts[keep].astype(np.float64)
+    n_fine = len(centres)
+    if n_fine < 2:
+        return _fail(n_nodes, dim, "no dense cluster of points (all look like outliers)")
+
+    # 2. neighbourhood graph and gap bridges
+    tree = cKDTree(centres)
+    edges = tree.query_pairs(radius, output_type="ndarray").reshape(-1, 2)
+    edges, n_bridges = _bridge_components(
+        centres, edges, max_gap, 2.5 * fine_voxel, np.radians(max_bridge_angle_deg)
+    )
+    lengths = np.linalg.norm(centres[edges[:, 0]] - centres[edges[:, 1]], axis=1)
+    graph = coo_matrix(
+        (np.maximum(lengths, 1e-9), (edges[:, 0], edges[:, 1])), shape=(n_fine, n_fine)
+    ).tocsr()
+    _, comp = connected_components(graph, directed=False)
+
+    # start: among clusters near the fixed end, the one in the heaviest component
+    near = np.asarray(tree.query_ball_point(start_pos, max_start_dist), dtype=np.intp)
+    diag = dict(n_clusters=n_fine, gaps_bridged=n_bridges)
+    if near.size == 0:
+        return _fail(
+            n_nodes, dim, f"no cable points within {max_start_dist} m of the fixed end", **diag
+        )
+    comp_mass = np.bincount(comp, weights=counts)
+    heaviest = near[comp_mass[comp[near]] == comp_mass[comp[near]].max()]
+    start = int(heaviest[np.argmin(np.linalg.norm(centres[heaviest] - start_pos, axis=1))])
+
+    # 3. Reeb graph of the geodesic distance from the fixed end, measured along the minimum
+    # spanning tree: a stray blob that touches two strands would be a shortcut in the full
+    # graph, but the tree keeps only one of its two links
+    geo = dijkstra(minimum_spanning_tree(graph), directed=False, indices=start)
+    reach = np.isfinite(geo)
+    level = np.full(n_fine, -1, dtype=np.int64)
+    level[reach] = np.floor(geo[reach] / voxel).astype(np.int64)
+    # bridges never merge two sides of a gap into one coarse node: a gap is always an edge
+    is_bridge = np.zeros(len(edges), dtype=bool)
+    is_bridge[len(edges) - n_bridges :] = True
+    same = (level[edges[:, 0]] == level[edges[:, 1]]) & reach[edges[:, 0]] & ~is_bridge
+    sub = coo_matrix(
+        (np.ones(int(same.sum())), (edges[same, 0], edges[same, 1])), shape=(n_fine, n_fine)
+    )
+    _, coarse = connected_components(sub, directed=False)
+    coarse_ids, coarse = np.unique(np.where(reach, coarse, -1), return_inverse=True)
+    if coarse_ids[0] == -1:  # unreachable clusters: label -1 -> drop
+        coarse = coarse - 1
+    n_coarse = int(coarse.max()) + 1
+    diag["n_coarse"] = n_coarse
+    mass = np.bincount(coarse[reach], weights=counts[reach], minlength=n_coarse)
+    cen = np.zeros((n_coarse, dim))
+    for d in range(dim):
+        cen[:, d] = np.bincount(
+            coarse[reach], weights=counts[reach] * centres[reach, d], minlength=n_coarse
+        )
+    cen /= np.maximum(mass, 1e-12)[:, None]
+    ce = coarse[edges]
+    cross = (ce[:, 0] != ce[:, 1]) & reach[edges[:, 0]] & reach[edges[:, 1]]
+    cross |= is_bridge & reach[edges[:, 0]]
+    adjacency: list[list[int]] = [[] for _ in range(n_coarse)]
+    for a, b in sorted({(int(min(a, b)), int(max(a, b))) for a, b in ce[cross]}):
+        adjacency[a].append(b)
+        adjacency[b].append(a)
+    gaps: dict[tuple[int, int], float] = {}
+    for k in np.flatnonzero(is_bridge & reach[edges[:, 0]]):
+        a, b = sorted((int(ce[k, 0]), int(ce[k, 1])))
+        gaps[(a, b)] = max(gaps.get((a, b), 0.0), float(lengths[k]))
+
+    # 4. path search on the coarse graph; gain = cable length each coarse node stands for
+    per_metre = float(np.median(mass)) / voxel
+    gain = mass / per_metre
+    first = int(coarse[start])
+    prev = start_pos if np.linalg.norm(cen[first] - start_pos) > 0.25 * voxel else None
+    path = _beam_path(
+        first, cen, gain, adjacency, gaps, prev, spacing=voxel, w_gap=w_gap, w_angle=w_angle, beam=beam
+    )
+    diag["n_path"] = len(path)
+
+    # 5. refine with the fine clusters of the path's coarse nodes
+    rank = np.full(n_coarse, -1, dtype=np.intp)
+    rank[np.asarray(path)] = np.arange(len(path))
+    on_path = reach & (rank[np.maximum(coarse, 0)] >= 0)
+    fine_pts, fine_w = centres[on_path], counts[on_path]
+    owner = rank[coarse[on_path]]
+    if len(path) >= 2:
+        path_pts = cen[np.asarray(path)]
+        t = _arc_positions(fine_pts, owner, path_pts)
+    else:  # one coarse node: order along its principal axis, oriented away from the fixed end
+        c = fine_pts - fine_pts.mean(axis=0)
+        axis = np.linalg.svd(c * np.sqrt(fine_w)[:, None], full_matrices=False)[2][0]
+        if (fine_pts.mean(axis=0) - start_pos) @ axis < 0:
+            axis = -axis
+        t = c @ axis
+    step = 0.5 * fine_voxel
+    grid = np.arange(t.min(), t.max() + 0.5 * step, step)
+    if len(grid) < 2:
+        grid = np.array([t.min(), t.max()])
+    line = _local_linear(t, fine_pts, fine_w, grid, bandwidth)
+    if include_fixed_end:
+        away = np.linalg.norm(line - start_pos, axis=1) > bandwidth
+        first_away = int(np.argmax(away)) if away.any() else len(line)
+        line = np.concatenate([start_pos[None, :], line[first_away:]], axis=0)
+    if len(line) < 2:
+        return _fail(n_nodes, dim, "cable points collapse to a single spot", **diag)
+    length = float(polyline_lengths(line)[-1])
+    if length < min_length:
+        return _fail(n_nodes, dim, f"chain too short: {length:.3f} m < {min_length} m", **diag)
+    nodes = resample_polyline(line, n_nodes)
+    coverage = float(np.mean(distances_to_chain(pts, nodes) <= inlier_dist))
+    return ReebResult(
+        nodes,
+        True,
+        f"chain of {length:.3f} m through {len(path)} of {n_coarse} Reeb nodes",
+        coverage=coverage,
+        length=length,
+        **diag,
+    )

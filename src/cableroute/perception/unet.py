@@ -1,0 +1,109 @@
+"""A small U-Net (Ronneberger et al., 2015) for binary cable segmentation; a pure ``nn.Module``.
+
+Losses, labels and the training loop live in :mod:`cableroute.perception.seg_train`; resizing
+a camera frame to the network input and back lives in :mod:`cableroute.perception.segmenter`.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+
+class ConvBlock(nn.Sequential):
+    """Two (3x3 conv, batch norm, ReLU) layers; keeps the spatial size."""
+
+    def __init__(self, in_channels: int, out_channels: int) -> None:
+        super().__init__(
+            nn.Conv2d(in_channels, out_channels, 3, padding=1, bias=False),
+            nn.BatchNorm2d(out_channels),
+            nn.ReLU(inplace=True),
+            nn.Conv2d(out_channels, out_channels, 3, padding=1, bias=False),
+            nn.BatchNorm2d(out_channels),
+            nn.ReLU(inplace=True),
+        )
+
+
+class UNet(nn.Module):
+    """Encoder-decoder with skip connections; channel widths ``base * 2**level``.
+
+    Downsampling is 2x2 max pooling, upsampling is bilinear (cheaper than transposed
+    convolutions and free of checkerboard artefacts) followed by concatenation with the skip
+    and a :class:`ConvBlock`. Any input size works; sizes divisible by ``2**depth`` avoid
+    resampling the skips.
+
+    Args:
+        in_channels: input channels (3 for RGB).
+        out_channels: output logit channels (1 for cable / not cable).
+        base: channels of the first level.
+        depth: number of pooling steps.
+    """
+
+    def __init__(
+        self, in_channels: int = 3, out_channels: int = 1, base: int = 8, depth: int = 3
+    ) -> None:
+        super().__init__()
+        if in_channels < 1 or out_channels < 1 or base < 1 or depth < 1:
+            raise ValueError(
+                f"UNet needs positive sizes, got in={in_channels} out={out_channels} "
+                f"base={base} depth={depth}"
+            )
+        self.in_channels = in_channels
+        self.out_channels = out_channels
+        self.base = base
+        self.depth = depth
+        widths = [base * 2**i for i in range(depth + 1)]
+        self.inc = ConvBlock(in_channels, widths[0])
+        self.downs = nn.ModuleList(ConvBlock(widths[i], widths[i + 1]) for i in range(depth))
+        self.ups = nn.ModuleList(
+            ConvBlock(widths[i + 1] + widths[i], widths[i]) for i in reversed(range(depth))
+        )
+        self.head = nn.Conv2d(widths[0], out_channels, 1)
+
+    def arch_config(self) -> dict[str, Any]:
+        """Constructor arguments, to rebuild the module from a checkpoint."""
+        return {
+            "name": "UNet",
+            "in_channels": self.in_channels,
+            "out_channels": self.out_channels,
+            "base": self.base,
+            "depth": self.depth,
+        }
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """Per-pixel logits.
+
+        Args:
+            x: (B, in_channels, H, W) float image, RGB in [0, 1].
+
+        Returns:
+            (B, out_channels, H, W) logits (apply a sigmoid for probabilities).
+        """
+        # Centre the input; batch norm follows, but centring makes early training steadier.
+        h = self.inc(x - 0.5)
+        skips = [h]
+        for down in self.downs:
+            h = down(F.max_pool2d(h, 2))
+            skips.append(h)
+        skips.pop()
+        for up in self.ups:
+            skip = skips.pop()
+            h = F.interpolate(h, size=skip.shape[-2:], mode="bilinear", align_corners=False)
+            h = up(torch.cat([h, skip], dim=1))
+        return self.head(h)
+
+
+def build_unet(config: dict[str, Any]) -> UNet:
+    """Rebuild a :class:`UNet` from :meth:`UNet.arch_config` output (extra keys ignored)."""
+    name = config.get("name", "UNet")
+    if name != "UNet":
+        raise ValueError(f"unknown architecture {name!r}; expected 'UNet'")
+    return UNet(
+        in_channels=int(config.get("in_channels", 3)),
+        out_channels=int(config.get("out_channels", 1)),
+        base=int(config["base"]),
+        depth=int(config["depth"]),
+    )

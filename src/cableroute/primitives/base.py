@@ -1,0 +1,253 @@
+"""The primitive interface every policy implements (rule-based, regression, heatmap).
+
+Paper protocol (Sec. IV-C1): for each planned :class:`~cableroute.planning.Step`,
+
+1. robot 0 (:data:`STRETCH_ROBOT`) performs ``stretch`` and keeps holding the cable at its
+   place point (``hold_after=True``); *stretch* does not change the spatial state;
+2. robot 1 (:data:`ROUTE_ROBOT`) performs ``cross`` (single post) or ``insert`` (channel post),
+   which flips the side of the step's fixture point;
+3. both robots release.
+
+Each primitive is one vertical pick, move, vertical place. A policy maps a
+:class:`PrimitiveInput` and a primitive kind to a :class:`PrimitiveAction`; only the horizontal
+pick and place points are chosen, heights are the executor's business. The pick yaw comes from
+the estimated cable direction at the pick point (paper Sec. IV-C2), see :func:`pick_yaw_at`.
+
+All coordinates are in the table frame (x right, y away, z up), metres and radians.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any, Literal, Protocol, runtime_checkable
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from cableroute.errors import PrimitiveError
+from cableroute.geometry import tangents
+from cableroute.planning import Step
+from cableroute.scenario import FixturePoint
+
+PrimitiveKind = Literal["stretch", "cross", "insert"]
+PRIMITIVE_KINDS: tuple[str, ...] = ("stretch", "cross", "insert")
+
+STRETCH_ROBOT = 0
+"""The robot that stretches and then holds the cable."""
+ROUTE_ROBOT = 1
+"""The robot that crosses / inserts while the other one holds."""
+
+
+def step_primitives(step: Step) -> tuple[PrimitiveKind, ...]:
+    """The primitives executed for one planned step, in order: ``("stretch", "cross")`` etc."""
+    return ("stretch", step.primitive) if step.stretch_first else (step.primitive,)
+
+
+def robot_for(kind: PrimitiveKind) -> int:
+    """Which robot performs a primitive of this kind in the paper's protocol."""
+    if kind not in PRIMITIVE_KINDS:
+        raise PrimitiveError(f"unknown primitive kind {kind!r}; use one of {PRIMITIVE_KINDS}")
+    return STRETCH_ROBOT if kind == "stretch" else ROUTE_ROBOT
+
+
+def _xy_nodes(nodes: ArrayLike) -> NDArray[np.float64]:
+    arr = np.asarray(nodes, dtype=np.float64)
+    if arr.ndim != 2 or arr.shape[1] not in (2, 3) or arr.shape[0] < 2:
+        raise PrimitiveError(f"cable nodes must have shape (N>=2, 2|3), got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise PrimitiveError("cable nodes contain NaN or inf")
+    return arr[:, :2]
+
+
+def nearest_node(nodes: ArrayLike, xy: Sequence[float] | NDArray[np.floating]) -> int:
+    """Index of the node nearest to a point in the horizontal plane.
+
+    Args:
+        nodes: (N, 2|3) cable nodes, table frame, m.
+        xy: (2,) point, table frame, m.
+
+    Returns:
+        Node index in 0..N-1 (the first one on ties).
+    """
+    pts = _xy_nodes(nodes)
+    p = np.asarray(xy, dtype=np.float64).reshape(-1)[:2]
+    return int(np.argmin(np.linalg.norm(pts - p, axis=1)))
+
+
+def cable_direction_at(nodes: ArrayLike, index: int) -> NDArray[np.float64]:
+    """(2,) unit direction of the cable at a node, toward the loose end (central differences)."""
+    pts = _xy_nodes(nodes)
+    if not 0 <= index < pts.shape[0]:
+        raise PrimitiveError(f"node index {index} outside 0..{pts.shape[0] - 1}")
+    t = tangents(pts)[index]
+    if np.linalg.norm(t) < 1e-12:
+        # Coincident neighbours: fall back to the overall chord direction.
+        chord = pts[-1] - pts[0]
+        t = chord / max(np.linalg.norm(chord), 1e-12)
+    return t
+
+
+def left_normal(direction: NDArray[np.floating]) -> NDArray[np.float64]:
+    """(2,) the direction turned +90 degrees about +z (points to the left of the cable)."""
+    return np.array([-direction[1], direction[0]], dtype=np.float64)
+
+
+def pick_yaw_at(nodes: ArrayLike, index: int) -> float:
+    """Gripper yaw for picking the cable at node ``index``.
+
+    The yaw is the angle of the cable direction at the node, about +z from +x (paper Sec.
+    IV-C2: "the yaw angle is the same as the estimated cable direction"): the gripper's x axis
+    is along the cable, so its parallel jaws close along the gripper's y axis, perpendicular to
+    the cable. A parallel-jaw gripper is symmetric under a half turn, so the yaw is wrapped to
+    [-pi/2, pi/2) to avoid needless wrist rotation.
+
+    Args:
+        nodes: (N, 2|3) cable nodes ordered from the fixed end, table frame, m.
+        index: node index.
+
+    Returns:
+        Yaw in radians, in [-pi/2, pi/2).
+    """
+    t = cable_direction_at(nodes, index)
+    yaw = float(np.arctan2(t[1], t[0]))
+    return float((yaw + np.pi / 2.0) % np.pi - np.pi / 2.0)
+
+
+@dataclass(frozen=True, eq=False)
+class PrimitiveInput:
+    """What a policy sees for one primitive.
+
+    Attributes:
+        nodes: (N, 3) estimated cable nodes ordered from the fixed end, table frame, m
+            ((N, 2) is accepted and padded with z = 0). Read-only.
+        fixtures: (K, 2) fixture-point positions in spatial-state order, table frame, m.
+        fixture_points: the K :class:`~cableroute.scenario.FixturePoint` (names, kinds, goals).
+        step: the planned step this primitive serves (target fixture and sign).
+        holder_xy: (x, y) where the other robot holds the cable, m, or None.
+        cable_radius: cable radius, m.
+        node_spacing: mean distance between consecutive nodes, m; ``0`` means compute it.
+    """
+
+    nodes: NDArray[np.float64]
+    fixtures: NDArray[np.float64]
+    fixture_points: tuple[FixturePoint, ...]
+    step: Step
+    holder_xy: tuple[float, float] | None = None
+    cable_radius: float = 0.0
+    node_spacing: float = 0.0
+
+    def __post_init__(self) -> None:
+        nodes = np.array(self.nodes, dtype=np.float64)
+        if nodes.ndim == 2 and nodes.shape[1] == 2:
+            nodes = np.concatenate([nodes, np.zeros((nodes.shape[0], 1))], axis=1)
+        if nodes.ndim != 2 or nodes.shape[1] != 3 or nodes.shape[0] < 3:
+            raise PrimitiveError(f"nodes must have shape (N>=3, 3), got {np.shape(self.nodes)}")
+        if not np.all(np.isfinite(nodes)):
+            raise PrimitiveError("nodes contain NaN or inf")
+        fixtures = np.array(self.fixtures, dtype=np.float64).reshape(-1, 2)
+        points = tuple(self.fixture_points)
+        if fixtures.shape[0] != len(points):
+            raise PrimitiveError(
+                f"{fixtures.shape[0]} fixture positions but {len(points)} fixture points"
+            )
+        if not 0 <= self.step.fixture_index < len(points):
+            raise PrimitiveError(
+                f"step targets fixture index {self.step.fixture_index}, have {len(points)}"
+            )
+        spacing = float(self.node_spacing)
+        if spacing <= 0.0:
+            spacing = float(np.mean(np.linalg.norm(np.diff(nodes[:, :2], axis=0), axis=1)))
+        nodes.setflags(write=False)
+        fixtures.setflags(write=False)
+        object.__setattr__(self, "nodes", nodes)
+        object.__setattr__(self, "fixtures", fixtures)
+        object.__setattr__(self, "fixture_points", points)
+        object.__setattr__(self, "node_spacing", spacing)
+        if self.holder_xy is not None:
+            object.__setattr__(
+                self, "holder_xy", (float(self.holder_xy[0]), float(self.holder_xy[1]))
+            )
+
+    @property
+    def target_xy(self) -> NDArray[np.float64]:
+        """(2,) position of the step's fixture point, m."""
+        return self.fixtures[self.step.fixture_index]
+
+    @property
+    def target_point(self) -> FixturePoint:
+        """The step's fixture point."""
+        return self.fixture_points[self.step.fixture_index]
+
+
+@dataclass(frozen=True)
+class PrimitiveAction:
+    """One pick-move-place command for one robot.
+
+    Attributes:
+        kind: ``"stretch"``, ``"cross"`` or ``"insert"``.
+        robot: 0 or 1 (see :func:`robot_for`).
+        pick_xy: (x, y) pick point, table frame, m.
+        pick_yaw: gripper yaw at the pick, rad (see :func:`pick_yaw_at`).
+        place_xy: (x, y) place point, table frame, m.
+        pick_node: index of the node nearest the pick point.
+        hold_after: keep holding at the place point while the other robot acts (stretch).
+        far_off: the policy's own prediction looks unreliable (failure mode C of the paper).
+        info: free JSON-serialisable diagnostics.
+    """
+
+    kind: PrimitiveKind
+    robot: int
+    pick_xy: tuple[float, float]
+    pick_yaw: float
+    place_xy: tuple[float, float]
+    pick_node: int
+    hold_after: bool
+    far_off: bool = False
+    info: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.kind not in PRIMITIVE_KINDS:
+            raise PrimitiveError(f"unknown primitive kind {self.kind!r}")
+        if self.robot not in (0, 1):
+            raise PrimitiveError(f"robot must be 0 or 1, got {self.robot!r}")
+        pick = tuple(float(v) for v in np.asarray(self.pick_xy, dtype=float).reshape(2))
+        place = tuple(float(v) for v in np.asarray(self.place_xy, dtype=float).reshape(2))
+        if not (
+            np.all(np.isfinite(pick)) and np.all(np.isfinite(place)) and np.isfinite(self.pick_yaw)
+        ):
+            raise PrimitiveError(f"{self.kind} action has non-finite coordinates: {pick}, {place}")
+        try:
+            json.dumps(self.info)
+        except (TypeError, ValueError) as exc:
+            raise PrimitiveError(f"action info must be JSON-serialisable: {exc}") from None
+        object.__setattr__(self, "pick_xy", pick)
+        object.__setattr__(self, "place_xy", place)
+        object.__setattr__(self, "pick_yaw", float(self.pick_yaw))
+        object.__setattr__(self, "pick_node", int(self.pick_node))
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dictionary (for logs and ``eval_info.json``)."""
+        return {
+            "kind": self.kind,
+            "robot": self.robot,
+            "pick_xy": list(self.pick_xy),
+            "pick_yaw": self.pick_yaw,
+            "place_xy": list(self.place_xy),
+            "pick_node": self.pick_node,
+            "hold_after": self.hold_after,
+            "far_off": self.far_off,
+            "info": self.info,
+        }
+
+
+@runtime_checkable
+class Policy(Protocol):
+    """A primitive policy: chooses pick and place points for one primitive."""
+
+    name: str
+
+    def act(self, inp: PrimitiveInput, kind: PrimitiveKind) -> PrimitiveAction:
+        """Pick and place for primitive ``kind`` serving ``inp.step``."""
+        ...

@@ -1,0 +1,47 @@
+"""Policies by name, so that ``--policy rule|regression|heatmap`` switches."""
+
+from __future__ import annotations
+
+from cableroute.errors import PrimitiveError
+from cableroute.primitives.base import Policy
+from cableroute.primitives.rule import RulePolicy
+
+POLICY_NAMES = ("rule", "regression", "heatmap")
+
+
+def available_policies() -> list[str]:
+    """Names of the policies that can be built here (learned ones need shipped weights)."""
+    out = ["rule"]
+    for name in ("regression", "heatmap"):
+        try:
+            get_policy(name)
+        except PrimitiveError:
+            continue
+        out.append(name)
+    return out
+
+
+def best_policy() -> str:
+    """The best policy available: heatmap, then regression, then rule-based."""
+    avail = available_policies()
+    for name in ("heatmap", "regression", "rule"):
+        if name in avail:
+            return name
+    return "rule"
+
+
+def get_policy(name: str) -> Policy:
+    """Build the policy called ``name``.
+
+    Raises:
+        PrimitiveError: unknown name, or learned weights not available.
+    """
+    if name == "rule":
+        return RulePolicy()
+    if name in ("regression", "heatmap"):
+        try:
+            from cableroute.primitives.learned.policy import load_learned_policy
+        except ImportError as exc:
+            raise PrimitiveError(f"the {name} policy is not available in this install: {exc}") from None
+        return load_learned_policy(name)
+    raise PrimitiveError(f"unknown policy {name!r}; choose one of {', '.join(POLICY_NAMES)}")

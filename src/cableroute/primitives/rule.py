@@ -1,0 +1,143 @@
+"""The paper's rule-based baseline policy (Sec. V-B1), with one pair ``(c, d)`` for all scenarios.
+
+Notation: ``p`` the step's fixture point, ``s`` its target sign, ``j`` the node closest to ``p``,
+``t`` the unit cable direction at ``j`` (toward the loose end), ``n`` its left normal (``t``
+turned +90 degrees). A fixture is left of the cable (``s = +1``) when the cable runs on the
+fixture's ``-n`` side, so the cable must be brought to the side ``u = -s * n`` of the fixture.
+
+* ``cross``: pick node ``j + c`` (toward the loose end, clamped to the chain, and beyond the
+  node the other robot holds); place ``p + d * u`` (the paper's "d distance away from the
+  relevant fixture along the desired direction").
+* ``insert``: the same pick; place at the channel's centre (midpoint of the two posts) when the
+  other post lies on the desired side, which is ``p + d' * u`` with ``d'`` half the post
+  spacing (``d = 5 cm`` would overshoot a 4 cm channel and put the cable outside the other post);
+  otherwise ``p + d * u``.
+* ``stretch`` (the paper does not spell the rule out; ours): pick node ``k = j - c`` toward the
+  fixed end (clamped to ``k >= 1``: node 0 is clamped). Place it *before* the fixture along the
+  cable, ``q = p - a * t + e * u`` with ``a`` the arc length from node ``k`` to node ``j`` and a
+  small offset ``e = min(d, w) / 2`` toward the target side (``w``: current fixture-to-cable
+  distance). The held point is then on the fixture's line or slightly on the target side, so the
+  subsequent cross/insert wraps the cable round the fixture; since ``e < w`` the straight cable
+  from ``q`` to where it runs now still passes the fixture on its current side (the stretch does
+  not cross it). To pull taut without over-stretching, ``q`` is drawn toward node 0 until its
+  straight-line distance from node 0 is at most ``taut`` times the cable length between node 0
+  and node ``k``. Node 0 is the only anchor the rule knows: cable wrapped round earlier fixtures
+  needs more length than the straight line, so this bound can still over-stretch (the paper's
+  failure mode A for the rule-based policy).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from cableroute.errors import PrimitiveError
+from cableroute.geometry import polyline_lengths
+from cableroute.primitives.base import (
+    PRIMITIVE_KINDS,
+    PrimitiveAction,
+    PrimitiveInput,
+    PrimitiveKind,
+    cable_direction_at,
+    left_normal,
+    nearest_node,
+    pick_yaw_at,
+    robot_for,
+)
+from cableroute.spatial import project_onto_cable
+
+
+class RulePolicy:
+    """Rule-based pick/place heuristic of the paper (``c = 5`` nodes, ``d = 0.05`` m).
+
+    Args:
+        c: node offset between the fixture's closest node and the pick node.
+        d: distance from the fixture to the cross place point, m.
+        taut: fraction of the available cable length a stretch may span (see module doc).
+    """
+
+    name = "rule"
+
+    def __init__(self, c: int = 5, d: float = 0.05, taut: float = 0.98) -> None:
+        if int(c) != c or c < 1:
+            raise ValueError(f"c must be a positive integer, got {c!r}")
+        if not np.isfinite(d) or d <= 0.0:
+            raise ValueError(f"d must be > 0 m, got {d!r}")
+        if not 0.0 < taut <= 1.0:
+            raise ValueError(f"taut must be in (0, 1], got {taut!r}")
+        self.c = int(c)
+        self.d = float(d)
+        self.taut = float(taut)
+
+    def __repr__(self) -> str:
+        return f"RulePolicy(c={self.c}, d={self.d}, taut={self.taut})"
+
+    def desired_side(self, inp: PrimitiveInput) -> np.ndarray:
+        """(2,) unit vector from the fixture to where the cable must run: ``-s * n_left``."""
+        j = nearest_node(inp.nodes, inp.target_xy)
+        n = left_normal(cable_direction_at(inp.nodes, j))
+        return -float(inp.step.target_sign) * n
+
+    def act(self, inp: PrimitiveInput, kind: PrimitiveKind) -> PrimitiveAction:
+        """Pick and place for ``kind`` serving ``inp.step`` (see module docstring)."""
+        if kind not in PRIMITIVE_KINDS:
+            raise PrimitiveError(f"unknown primitive kind {kind!r}; use one of {PRIMITIVE_KINDS}")
+        nodes = inp.nodes
+        last = nodes.shape[0] - 1
+        p = inp.target_xy
+        j = nearest_node(nodes, p)
+        t = cable_direction_at(nodes, j)
+        u = -float(inp.step.target_sign) * left_normal(t)
+        info: dict = {
+            "closest_node": j,
+            "c": self.c,
+            "d": self.d,
+            "side": [float(u[0]), float(u[1])],
+        }
+
+        if kind == "stretch":
+            pick = int(np.clip(j - self.c, 1, last))
+            s = polyline_lengths(nodes[:, :2])
+            a = max(float(s[j] - s[pick]), inp.node_spacing)
+            w = float(project_onto_cable(nodes, p[None, :]).distance[0])
+            e = 0.5 * min(self.d, w)
+            place = p - a * t + e * u
+            anchor = nodes[0, :2]
+            reach = self.taut * float(s[pick])
+            span = float(np.linalg.norm(place - anchor))
+            if span > reach:
+                place = anchor + (place - anchor) * (reach / span)
+            info.update(setback=a, lateral=e, taut_clamped=bool(span > reach))
+            hold = True
+        else:
+            pick = min(j + self.c, last)
+            if inp.holder_xy is not None:
+                held = nearest_node(nodes, inp.holder_xy)
+                if pick <= held:
+                    pick = min(held + 1, last)
+                    info["moved_past_holder"] = held
+            place = p + self.d * u
+            if kind == "insert":
+                sibling = self._sibling(inp)
+                if sibling is not None and float(np.dot(inp.fixtures[sibling] - p, u)) > 0.0:
+                    place = 0.5 * (p + inp.fixtures[sibling])
+                    info["channel_centre"] = True
+            hold = False
+        return PrimitiveAction(
+            kind=kind,
+            robot=robot_for(kind),
+            pick_xy=(float(nodes[pick, 0]), float(nodes[pick, 1])),
+            pick_yaw=pick_yaw_at(nodes, pick),
+            place_xy=(float(place[0]), float(place[1])),
+            pick_node=pick,
+            hold_after=hold,
+            info=info,
+        )
+
+    @staticmethod
+    def _sibling(inp: PrimitiveInput) -> int | None:
+        """Index of the other post of the target's channel, if any."""
+        me = inp.target_point
+        for i, q in enumerate(inp.fixture_points):
+            if i != inp.step.fixture_index and q.kind == "channel" and q.fixture == me.fixture:
+                return i
+        return None

@@ -1,0 +1,25 @@
+"""The simulated world (MuJoCo 4): the only package, with ``envs``, that imports MuJoCo.
+
+``CableWorld`` (physics and named accessors), ``SimRobot`` (two mocap grippers), ``SimCamera``
+(RGB-D, D435-like), ``SafetyMonitor`` (stretch, fixture force, collisions, off-table).
+"""
+
+from __future__ import annotations
+
+from cableroute.sim.camera import DepthNoise, SimCamera, ensure_headless_gl
+from cableroute.sim.monitors import MonitorReading, SafetyMonitor
+from cableroute.sim.robots import MotionLimits, SimRobot, make_robots
+from cableroute.sim.world import CableWorld, GroundTruth
+
+__all__ = [
+    "CableWorld",
+    "DepthNoise",
+    "GroundTruth",
+    "MonitorReading",
+    "MotionLimits",
+    "SafetyMonitor",
+    "SimCamera",
+    "SimRobot",
+    "ensure_headless_gl",
+    "make_robots",
+]

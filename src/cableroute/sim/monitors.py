@@ -1,0 +1,148 @@
+"""Safety monitors read after every physics step.
+
+They measure what later tells the failure modes apart: over-stretching (mode A: edge strain,
+total length ratio, force on a fixture) from slack (mode B), plus gripper-fixture collisions and
+a cable leaving the table.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import TYPE_CHECKING
+
+import mujoco
+import numpy as np
+
+if TYPE_CHECKING:
+    from cableroute.sim.world import CableWorld
+
+COLLISION_CHECK_EVERY = 10
+"""Gripper-fixture distance queries are cheap but not free: run them every this many steps."""
+
+
+@dataclass(frozen=True)
+class MonitorReading:
+    """Maxima of the monitored quantities since the last reset.
+
+    Attributes:
+        max_edge_strain: largest (edge length / rest length - 1) of any cable edge.
+        max_length_ratio: largest (cable length / rest length).
+        length_ratio: the current cable length / rest length.
+        max_fixture_force: largest total contact normal force on any one post, N.
+        fixture_forces: per post, the largest total contact normal force, N.
+        gripper_fixture_collision: whether a gripper finger ever penetrated a post.
+        collisions: names of the (gripper, post) pairs that collided.
+        cable_off_table: whether any cable vertex left the table top.
+        safety_stops: motions a robot stopped because the cable or a fixture was overloaded.
+        steps: physics steps since the last reset.
+    """
+
+    max_edge_strain: float
+    max_length_ratio: float
+    length_ratio: float
+    max_fixture_force: float
+    fixture_forces: tuple[float, ...]
+    gripper_fixture_collision: bool
+    collisions: tuple[str, ...]
+    cable_off_table: bool
+    safety_stops: int
+    steps: int
+
+    def to_dict(self) -> dict:
+        """JSON-serialisable dict."""
+        return asdict(self)
+
+
+class SafetyMonitor:
+    """Accumulates :class:`MonitorReading` maxima for one :class:`CableWorld`."""
+
+    def __init__(self, world: CableWorld):
+        self.world = world
+        m = world.model
+        self._rest = world.scenario.cable.edge_length
+        self._length = world.scenario.cable.length
+        self._finger_geoms = [
+            (g, m.geom(f"{g}:{part}").id) for g in ("robot0", "robot1") for part in ("finger_a", "finger_b", "palm")
+        ]
+        self._post_names = [p.name for p in world.fixture_points]
+        self._post_index = {int(gid): i for i, gid in enumerate(world.post_geoms)}
+        self._force = np.zeros(6)
+        self._fromto = np.zeros(6)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the maxima (called at the start of every primitive)."""
+        k = len(self._post_names)
+        self._max_strain = 0.0
+        self._max_ratio = 0.0
+        self._ratio = 1.0
+        self._forces = np.zeros(k)
+        self._collisions: set[str] = set()
+        self._off_table = False
+        self._steps = 0
+        self._stops = 0
+        self.strain = 0.0
+        self.fixture_force = 0.0
+
+    def note_safety_stop(self) -> None:
+        """Count a robot's protective stop (it stopped a motion that over-stretched the cable)."""
+        self._stops += 1
+
+    def update(self) -> None:
+        """Read the monitors once (called by ``CableWorld.step`` after each physics step)."""
+        w = self.world
+        verts = w.cable_vertices()
+        edges = np.linalg.norm(np.diff(verts, axis=0), axis=1)
+        self.strain = float(edges.max() / self._rest - 1.0)
+        self._max_strain = max(self._max_strain, self.strain)
+        self._ratio = float(edges.sum() / self._length)
+        self._max_ratio = max(self._max_ratio, self._ratio)
+        tx, ty = w.scenario.table_size
+        if (np.abs(verts[:, 0]) > tx / 2).any() or (np.abs(verts[:, 1]) > ty / 2).any() or verts[:, 2].min() < -0.01:
+            self._off_table = True
+        self._read_contact_forces()
+        self._steps += 1
+        if self._steps % COLLISION_CHECK_EVERY == 1:
+            self._read_collisions()
+
+    def _read_contact_forces(self) -> None:
+        d, m = self.world.data, self.world.model
+        ncon = d.ncon
+        if ncon == 0 or not self._post_index:
+            return
+        geoms = d.contact.geom[:ncon]
+        step_force = np.zeros_like(self._forces)
+        for c in range(ncon):
+            for gid in geoms[c]:
+                idx = self._post_index.get(int(gid))
+                if idx is not None:
+                    mujoco.mj_contactForce(m, d, c, self._force)
+                    step_force[idx] += abs(self._force[0])
+        self.fixture_force = float(step_force.max())
+        np.maximum(self._forces, step_force, out=self._forces)
+
+    def _read_collisions(self) -> None:
+        m, d = self.world.model, self.world.data
+        for gname, gid in self._finger_geoms:
+            # only fingers near the table can touch a post
+            if d.geom_xpos[gid][2] > 0.12:
+                continue
+            for post_name, pid in zip(self._post_names, self.world.post_geoms, strict=True):
+                dist = mujoco.mj_geomDistance(m, d, gid, int(pid), 0.01, self._fromto)
+                if dist < 0.0:
+                    self._collisions.add(f"{gname}/{post_name}")
+
+    def reading(self) -> MonitorReading:
+        """The maxima since the last reset."""
+        return MonitorReading(
+            max_edge_strain=self._max_strain,
+            max_length_ratio=self._max_ratio,
+            length_ratio=self._ratio,
+            max_fixture_force=float(self._forces.max()) if self._forces.size else 0.0,
+            fixture_forces=tuple(float(f) for f in self._forces),
+            gripper_fixture_collision=bool(self._collisions),
+            collisions=tuple(sorted(self._collisions)),
+            cable_off_table=self._off_table,
+            safety_stops=self._stops,
+            steps=self._steps,
+        )

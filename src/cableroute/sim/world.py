@@ -1,0 +1,275 @@
+"""The physics wrapper: builds a trial's scene, steps it, and gives named, table-frame accessors.
+
+``CableWorld`` owns the ``MjModel``/``MjData`` pair. Robots (:mod:`cableroute.sim.robots`) and the
+camera (:mod:`cableroute.sim.camera`) act through it; every physics step goes through
+:meth:`CableWorld.step`, which runs the safety monitors and detects unstable simulation.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from cableroute.errors import SimulationError
+from cableroute.geometry import resample_polyline, rotation_z
+from cableroute.scenario import FixturePoint, Scenario
+from cableroute.sim.mjcf import CABLE, GRIPPER_NAMES, build_scene_xml
+from cableroute.sim.monitors import MonitorReading, SafetyMonitor
+
+StepCallback = Callable[["CableWorld"], None]
+
+MAX_VERTEX_SPEED = 8.0
+"""m/s; a cable vertex faster than this means the simulation exploded."""
+
+
+@dataclass(frozen=True)
+class GroundTruth:
+    """Simulator ground truth in the table frame.
+
+    Attributes:
+        vertices: (V, 3) simulated cable vertices, ordered from the fixed end, m.
+        nodes: (N, 3) the same cable resampled to N equally spaced nodes, m.
+        fixtures: (K, 2) post positions in spatial-state order, m.
+        grippers: per gripper, (position (3,), holding: bool).
+        time: simulation time, s.
+    """
+
+    vertices: NDArray[np.float64]
+    nodes: NDArray[np.float64]
+    fixtures: NDArray[np.float64]
+    grippers: tuple[tuple[tuple[float, float, float], bool], ...]
+    time: float
+
+
+class CableWorld:
+    """One simulated trial of a scenario.
+
+    Args:
+        scenario: the (already perturbed) scenario of this trial.
+        timestep: physics time step, s.
+        settle_time: simulated seconds to let the initial cable settle.
+    """
+
+    def __init__(self, scenario: Scenario, *, timestep: float = 0.002, settle_time: float = 0.6):
+        self.scenario = scenario
+        self.xml = build_scene_xml(scenario, timestep=timestep)
+        try:
+            self.model = mujoco.MjModel.from_xml_string(self.xml)
+        except ValueError as exc:  # MuJoCo reports XML/compile problems as ValueError
+            raise SimulationError(f"scenario {scenario.name!r} does not compile in MuJoCo: {exc}") from exc
+        self.data = mujoco.MjData(self.model)
+        self.fixture_points: list[FixturePoint] = scenario.fixture_points()
+        m = self.model
+        self._flex_id = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_FLEX, CABLE)
+        self._vert_adr = int(m.flex_vertadr[self._flex_id])
+        self._n_vert = int(m.flex_vertnum[self._flex_id])
+        self._vertex_body = [m.body(f"{CABLE}_{i}").id if i >= 2 else -1 for i in range(self._n_vert)]
+        self._post_geoms = np.array([m.geom(f"post:{p.name}").id for p in self.fixture_points], dtype=int)
+        self._table_geom = m.geom("table").id
+        self._mocap = {g: int(m.body_mocapid[m.body(g).id]) for g in GRIPPER_NAMES}
+        self._callbacks: list[tuple[int, StepCallback]] = []
+        self._step_count = 0
+        self.monitor = SafetyMonitor(self)
+        self._set_initial_layout()
+        mujoco.mj_forward(m, self.data)
+        self.monitor.reset()
+        self.run(settle_time)
+        self.monitor.reset()
+
+    # ----------------------------------------------------------------- set-up
+    def _set_initial_layout(self) -> None:
+        """Place the cable vertices along the scenario's initial polyline (arc-length exact)."""
+        sc = self.scenario
+        cab = sc.cable
+        x0, y0, heading = sc.fixed_end
+        start = np.array([x0, y0])
+        direction = np.array([math.cos(heading), math.sin(heading)])
+        if sc.layout.kind == "polyline" and sc.layout.points:
+            pts = [start, start + cab.edge_length * direction]  # first edge is clamped along heading
+            pts += [np.asarray(p, float) for p in sc.layout.points]
+            pts = np.array(pts)
+            # continue straight along the last segment so the polyline is long enough
+            last_dir = pts[-1] - pts[-2]
+            last_dir /= max(np.linalg.norm(last_dir), 1e-9)
+            pts = np.vstack([pts, pts[-1] + cab.length * last_dir])
+            target = _walk_polyline(pts, cab.edge_length, cab.vertices)
+        else:
+            s = np.arange(cab.vertices) * cab.edge_length
+            target = start + s[:, None] * direction
+        z = cab.radius + 0.0005
+        base = self.model.body(f"{CABLE}_base")
+        base_pos = np.asarray(base.pos, float)
+        rot_t = rotation_z(heading).T
+        qpos = self.data.qpos
+        for i in range(2, cab.vertices):
+            bid = self._vertex_body[i]
+            body0 = base_pos + rotation_z(heading) @ np.asarray(self.model.body_pos[bid], float)
+            want = np.array([target[i, 0], target[i, 1], z])
+            delta_local = rot_t @ (want - body0)
+            jadr = int(self.model.body_jntadr[bid])
+            for k in range(3):
+                qpos[int(self.model.jnt_qposadr[jadr + k])] = delta_local[k]
+        self._check_tabletop(target)
+
+    def _check_tabletop(self, target: NDArray[np.float64]) -> None:
+        tx, ty = self.scenario.table_size
+        off = (np.abs(target[:, 0]) > tx / 2) | (np.abs(target[:, 1]) > ty / 2)
+        if off.any():
+            raise SimulationError(
+                f"scenario {self.scenario.name!r}: the initial cable leaves the table at vertex {int(np.argmax(off))}"
+            )
+
+    # ------------------------------------------------------------- stepping
+    def add_step_callback(self, fn: StepCallback, every: int = 1) -> None:
+        """Call ``fn(world)`` every ``every`` physics steps (video recording, logging)."""
+        self._callbacks.append((max(1, int(every)), fn))
+
+    def clear_step_callbacks(self) -> None:
+        """Remove every step callback."""
+        self._callbacks.clear()
+
+    def step(self, n: int = 1) -> None:
+        """Advance the physics by ``n`` steps, reading the monitors after each one.
+
+        Raises:
+            SimulationError: NaN/Inf state or an exploding cable.
+        """
+        m, d = self.model, self.data
+        for _ in range(n):
+            mujoco.mj_step(m, d)
+            self._step_count += 1
+            self.monitor.update()
+            for every, fn in self._callbacks:
+                if self._step_count % every == 0:
+                    fn(self)
+        self._check_stable()
+
+    def run(self, seconds: float) -> None:
+        """Advance the physics by ``seconds`` of simulated time."""
+        self.step(max(1, int(round(seconds / self.model.opt.timestep))))
+
+    def _check_stable(self) -> None:
+        d = self.data
+        if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
+            raise SimulationError(f"simulation unstable at t={d.time:.3f}s: NaN/Inf in the state")
+        verts = self.cable_vertices()
+        if np.abs(verts).max() > 5.0:
+            raise SimulationError(f"simulation unstable at t={d.time:.3f}s: cable exploded")
+        speed = self.cable_vertex_speeds().max()
+        if speed > MAX_VERTEX_SPEED:
+            raise SimulationError(
+                f"simulation unstable at t={d.time:.3f}s: cable vertex speed {speed:.1f} m/s"
+            )
+
+    @property
+    def time(self) -> float:
+        """Simulation time, s."""
+        return float(self.data.time)
+
+    @property
+    def timestep(self) -> float:
+        """Physics time step, s."""
+        return float(self.model.opt.timestep)
+
+    # ------------------------------------------------------------ accessors
+    def cable_vertices(self) -> NDArray[np.float64]:
+        """(V, 3) simulated cable vertex positions from the fixed end, table frame, m."""
+        a = self._vert_adr
+        return np.array(self.data.flexvert_xpos[a : a + self._n_vert], dtype=np.float64)
+
+    def cable_vertex_speeds(self) -> NDArray[np.float64]:
+        """(V,) speed of each unpinned vertex, m/s (0 for the clamped ones)."""
+        out = np.zeros(self._n_vert)
+        for i in range(2, self._n_vert):
+            bid = self._vertex_body[i]
+            dof = int(self.model.body_dofadr[bid])
+            out[i] = np.linalg.norm(self.data.qvel[dof : dof + 3])
+        return out
+
+    def cable_nodes(self, n: int = 50) -> NDArray[np.float64]:
+        """(n, 3) cable resampled to ``n`` equally spaced nodes from the fixed end, table frame, m."""
+        return resample_polyline(self.cable_vertices(), n)
+
+    def fixture_positions(self) -> NDArray[np.float64]:
+        """(K, 2) post positions in spatial-state order, table frame, m."""
+        return np.array([p.position for p in self.fixture_points], dtype=float).reshape(-1, 2)
+
+    def vertex_body(self, i: int) -> int:
+        """MuJoCo body id of cable vertex ``i`` (-1 for the two clamped vertices)."""
+        return self._vertex_body[i]
+
+    def mocap_index(self, gripper: str) -> int:
+        """Index into ``data.mocap_pos`` of a gripper."""
+        return self._mocap[gripper]
+
+    @property
+    def post_geoms(self) -> NDArray[np.int_]:
+        """Geom ids of the posts, in spatial-state order."""
+        return self._post_geoms
+
+    @property
+    def flex_id(self) -> int:
+        """Id of the cable's flex."""
+        return self._flex_id
+
+    def ground_truth(self, n_nodes: int = 50, robots=()) -> GroundTruth:
+        """Snapshot of the ground truth (see :class:`GroundTruth`)."""
+        grippers = tuple(
+            (tuple(float(v) for v in r.position), bool(r.holding)) for r in robots
+        )
+        return GroundTruth(
+            vertices=self.cable_vertices(),
+            nodes=self.cable_nodes(n_nodes),
+            fixtures=self.fixture_positions(),
+            grippers=grippers,
+            time=self.time,
+        )
+
+    def reading(self) -> MonitorReading:
+        """Current safety-monitor reading (maxima since the last reset)."""
+        return self.monitor.reading()
+
+    # -------------------------------------------------------------- state
+    def save_state(self) -> NDArray[np.float64]:
+        """Full physics state (for the annotator: try several actions from one state)."""
+        spec = mujoco.mjtState.mjSTATE_INTEGRATION
+        size = mujoco.mj_stateSize(self.model, spec)
+        state = np.empty(size)
+        mujoco.mj_getState(self.model, self.data, state, spec)
+        return state
+
+    def restore_state(self, state: NDArray[np.float64]) -> None:
+        """Restore a state from :meth:`save_state` and reset the monitors."""
+        mujoco.mj_setState(self.model, self.data, state, mujoco.mjtState.mjSTATE_INTEGRATION)
+        mujoco.mj_forward(self.model, self.data)
+        self.monitor.reset()
+
+
+def _walk_polyline(points: NDArray[np.float64], spacing: float, count: int) -> NDArray[np.float64]:
+    """``count`` points along ``points`` whose consecutive *straight-line* distances equal ``spacing``.
+
+    Chord-exact sampling keeps every edge at its rest length even where the polyline bends.
+    """
+    dense = resample_polyline(points, max(2000, 40 * count))
+    out = [dense[0]]
+    k = 0
+    for _ in range(count - 1):
+        while k < len(dense) - 1 and np.linalg.norm(dense[k] - out[-1]) < spacing:
+            k += 1
+        a = out[-1]
+        p, q = dense[max(k - 1, 0)], dense[k]
+        # solve |p + t (q - p) - a| = spacing for t in [0, 1]
+        dvec, f = q - p, p - a
+        qa, qb, qc = dvec @ dvec, 2 * f @ dvec, f @ f - spacing**2
+        disc = max(qb * qb - 4 * qa * qc, 0.0)
+        t = (-qb + math.sqrt(disc)) / (2 * qa) if qa > 0 else 0.0
+        out.append(p + np.clip(t, 0.0, 1.0) * dvec)
+    return np.array(out)
+
+
+__all__ = ["CableWorld", "GroundTruth", "MAX_VERTEX_SPEED"]

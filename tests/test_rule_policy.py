@@ -1,0 +1,224 @@
+"""Tests of the primitive interface and the rule-based policy (paper Sec. IV-C1, V-B1)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from cableroute.errors import PrimitiveError
+from cableroute.geometry import polyline_lengths, resample_polyline, tangents
+from cableroute.planning import Step, plan_route
+from cableroute.primitives import (
+    Policy,
+    PrimitiveAction,
+    PrimitiveInput,
+    RulePolicy,
+    nearest_node,
+    pick_yaw_at,
+    step_primitives,
+)
+from cableroute.scenario import FixturePoint, FixtureSpec
+from cableroute.spatial import spatial_state
+
+N = 50
+LENGTH = 0.8
+
+
+def straight(y: float = 0.0) -> np.ndarray:
+    x = np.linspace(0.0, LENGTH, N)
+    return np.stack([x, np.full(N, y), np.full(N, 0.006)], axis=1)
+
+
+def make_input(nodes, points, goal, holder_xy=None) -> PrimitiveInput:
+    fixtures = np.array([p.position for p in points])
+    current = spatial_state(nodes, fixtures)
+    plan = plan_route(current, goal, points)
+    assert len(plan) >= 1
+    return PrimitiveInput(nodes, fixtures, tuple(points), plan.steps[0], holder_xy=holder_xy)
+
+
+def through(prefix: np.ndarray, *points: np.ndarray, direction=(1.0, 0.0), tail: float = 0.3):
+    """A hypothetical cable: ``prefix`` nodes, then straight through ``points``, then a tail."""
+    last = np.asarray(points[-1], float)
+    end = last + tail * np.asarray(direction, float) / np.linalg.norm(direction)
+    return resample_polyline(np.vstack([prefix[:, :2], *points, end]), 200)
+
+
+def post(x: float, y: float, name: str = "F") -> FixturePoint:
+    return FixturePoint(name, (x, y), 1, name, "single")
+
+
+@pytest.mark.parametrize("y, current, target", [(0.03, 1, -1), (-0.03, -1, 1)])
+def test_cross_on_straight_cable(y: float, current: int, target: int) -> None:
+    nodes = straight()
+    j = 20
+    points = [post(float(nodes[j, 0]), y)]
+    inp = make_input(nodes, points, [target])
+    assert spatial_state(nodes, inp.fixtures).as_tuple() == (current,)
+    act = RulePolicy().act(inp, "cross")
+    assert act.kind == "cross" and act.robot == 1 and not act.hold_after
+    assert act.pick_node == j + 5
+    np.testing.assert_allclose(act.pick_xy, nodes[j + 5, :2])
+    assert act.pick_yaw == pytest.approx(0.0)
+    p = np.asarray(points[0].position)
+    # d = 5 cm from the fixture, on the side where the cable must run: +y for target -1.
+    np.testing.assert_allclose(act.place_xy, p + np.array([0.0, -target * 0.05]), atol=1e-12)
+    assert np.linalg.norm(np.asarray(act.place_xy) - p) == pytest.approx(0.05)
+    # A cable through the place point has the target sign and is well clear of the post.
+    hyp = through(nodes[: j - 5], np.asarray(act.place_xy))
+    st = spatial_state(hyp, inp.fixtures, cable_radius=0.006)
+    assert st.as_tuple() == (target,) and st.all_confident
+    json.dumps(act.to_dict())
+
+
+def test_stretch_then_cross_on_straight_cable() -> None:
+    nodes = straight()
+    j = 24
+    points = [post(float(nodes[j, 0]), 0.03)]
+    inp = make_input(nodes, points, [-1])
+    policy = RulePolicy()
+    stretch = policy.act(inp, "stretch")
+    assert stretch.kind == "stretch" and stretch.robot == 0 and stretch.hold_after
+    assert stretch.pick_node == j - 5
+    q = np.asarray(stretch.place_xy)
+    s = polyline_lengths(nodes[:, :2])
+    # Taut but not over-stretched: within the cable length from the clamp to the pick node.
+    assert np.linalg.norm(q - nodes[0, :2]) <= policy.taut * s[j - 5] + 1e-12
+    # Behind the fixture (toward the fixed end) and a little beyond its line on the target side
+    # (+y): e = min(d, w) / 2 = 1.5 cm, then drawn slightly toward the clamp by the taut bound.
+    assert q[0] < points[0].position[0] and 0.03 < q[1] < 0.03 + 0.015 + 1e-12
+    assert stretch.info["taut_clamped"]
+    # The stretch does not flip the fixture ...
+    after_stretch = through(nodes[:1], q, nodes[j + 5, :2])
+    assert spatial_state(after_stretch, inp.fixtures).as_tuple() == (1,)
+    # ... and cross from there does.
+    holder = tuple(q)
+    inp2 = PrimitiveInput(nodes, inp.fixtures, inp.fixture_points, inp.step, holder_xy=holder)
+    cross = policy.act(inp2, "cross")
+    after_cross = through(nodes[:1], q, np.asarray(cross.place_xy))
+    assert spatial_state(after_cross, inp.fixtures).as_tuple() == (-1,)
+
+
+def _curvy(seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    heading = np.cumsum(rng.normal(0.0, 0.04, 400))
+    steps = LENGTH / 399 * np.stack([np.cos(heading), np.sin(heading)], axis=1)
+    dense = np.concatenate([[[0.0, 0.0]], np.cumsum(steps, axis=0)[:-1]])
+    return resample_polyline(dense, N)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_hypothetical_cables_agree_with_target_on_curvy_cables(seed: int) -> None:
+    rng = np.random.default_rng(1000 + seed)
+    nodes = _curvy(seed)
+    t = tangents(nodes)
+    j = int(rng.integers(12, 38))
+    side = int(rng.choice([-1, 1]))
+    left = np.array([-t[j, 1], t[j, 0]])
+    p = nodes[j] + side * rng.uniform(0.02, 0.04) * left
+    points = [post(float(p[0]), float(p[1]))]
+    inp = make_input(nodes, points, [-side])
+    policy = RulePolicy()
+    stretch = policy.act(inp, "stretch")
+    cross = policy.act(inp, "cross")
+    assert cross.pick_node == j + 5 and stretch.pick_node == j - 5
+    q, place = np.asarray(stretch.place_xy), np.asarray(cross.place_xy)
+    direction = t[min(j + 5, N - 1)]
+    hyp_cross = through(nodes[: j - 5], place, direction=direction)
+    assert spatial_state(hyp_cross, inp.fixtures).as_tuple() == (-side,)
+    hyp_stretch = through(nodes[:1], q, nodes[j + 5])
+    assert spatial_state(hyp_stretch, inp.fixtures).as_tuple() == (side,)
+    hyp_both = through(nodes[:1], q, place, direction=direction)
+    assert spatial_state(hyp_both, inp.fixtures).as_tuple() == (-side,)
+
+
+def test_insert_places_at_channel_centre() -> None:
+    nodes = straight(y=-0.06)  # both posts left of the cable: (+1, +1)
+    x = float(nodes[20, 0])
+    chan = FixtureSpec("C", "channel", (x, 0.0), (1, -1), yaw=0.0, gap=0.02, post_radius=0.01)
+    points = chan.points()
+    inp = make_input(nodes, points, [1, -1])
+    assert inp.step.primitive == "insert" and inp.step.fixture == "C.right"
+    act = RulePolicy().act(inp, "insert")
+    assert act.pick_node == 25 and act.robot == 1
+    np.testing.assert_allclose(act.place_xy, [x, 0.0], atol=1e-12)
+    hyp = through(nodes[:15], np.asarray(act.place_xy))
+    assert spatial_state(hyp, inp.fixtures).as_tuple() == (1, -1)
+
+
+def test_pick_nodes_are_clamped_to_the_chain() -> None:
+    nodes = straight()
+    near_loose = [post(float(nodes[47, 0]), 0.03)]
+    inp = make_input(nodes, near_loose, [-1])
+    assert RulePolicy().act(inp, "cross").pick_node == N - 1
+    near_fixed = [post(float(nodes[3, 0]), 0.03)]
+    inp = make_input(nodes, near_fixed, [-1])
+    assert RulePolicy().act(inp, "stretch").pick_node == 1
+
+
+def test_cross_picks_beyond_the_holder() -> None:
+    nodes = straight()
+    points = [post(float(nodes[20, 0]), 0.03)]
+    inp = make_input(nodes, points, [-1], holder_xy=tuple(nodes[27, :2]))
+    act = RulePolicy().act(inp, "cross")
+    assert act.pick_node == 28 and act.info["moved_past_holder"] == 27
+
+
+def test_parameters_are_overridable() -> None:
+    nodes = straight()
+    points = [post(float(nodes[20, 0]), 0.03)]
+    inp = make_input(nodes, points, [-1])
+    act = RulePolicy(c=3, d=0.08).act(inp, "cross")
+    assert act.pick_node == 23
+    np.testing.assert_allclose(act.place_xy, [nodes[20, 0], 0.11])
+    with pytest.raises(ValueError):
+        RulePolicy(c=0)
+    with pytest.raises(ValueError):
+        RulePolicy(d=-0.1)
+    with pytest.raises(PrimitiveError, match="unknown primitive"):
+        RulePolicy().act(inp, "twist")  # type: ignore[arg-type]
+
+
+def test_rule_policy_is_a_policy() -> None:
+    assert isinstance(RulePolicy(), Policy)
+    assert RulePolicy().name == "rule"
+
+
+def test_step_primitives_follow_the_paper_protocol() -> None:
+    step = Step(0, "F", 0, "cross", -1, (1,), (-1,))
+    assert step_primitives(step) == ("stretch", "cross")
+    step = Step(0, "C.left", 0, "insert", 1, (-1,), (1,), stretch_first=False)
+    assert step_primitives(step) == ("insert",)
+
+
+def test_pick_yaw_is_cable_direction_modulo_half_turn() -> None:
+    angle = np.pi / 6
+    s = np.linspace(0, 0.5, 20)
+    nodes = np.stack([np.cos(angle) * s, np.sin(angle) * s], axis=1)
+    assert pick_yaw_at(nodes, 5) == pytest.approx(angle)
+    assert pick_yaw_at(nodes[::-1], 5) == pytest.approx(angle)  # opposite direction, same grasp
+    vertical = np.stack([np.zeros(20), s], axis=1)
+    assert pick_yaw_at(vertical, 0) == pytest.approx(-np.pi / 2)
+    assert nearest_node(nodes, nodes[7] + 0.001) == 7
+
+
+def test_input_and_action_validation() -> None:
+    nodes = straight()
+    points = [post(0.3, 0.03)]
+    inp = make_input(nodes, points, [-1])
+    assert inp.node_spacing == pytest.approx(LENGTH / (N - 1))
+    assert PrimitiveInput(nodes[:, :2], inp.fixtures, points, inp.step).nodes.shape == (N, 3)
+    with pytest.raises(PrimitiveError, match="fixture positions"):
+        PrimitiveInput(nodes, np.zeros((2, 2)), points, inp.step)
+    with pytest.raises(PrimitiveError, match="NaN"):
+        PrimitiveInput(np.full((N, 3), np.nan), inp.fixtures, points, inp.step)
+    ok = dict(kind="cross", robot=1, pick_xy=(0, 0), pick_yaw=0.0, place_xy=(1, 1), pick_node=3)
+    assert PrimitiveAction(**ok, hold_after=False).pick_xy == (0.0, 0.0)
+    with pytest.raises(PrimitiveError, match="robot"):
+        PrimitiveAction(**{**ok, "robot": 2}, hold_after=False)
+    with pytest.raises(PrimitiveError, match="JSON"):
+        PrimitiveAction(**ok, hold_after=False, info={"x": object()})
+    with pytest.raises(PrimitiveError, match="non-finite"):
+        PrimitiveAction(**{**ok, "place_xy": (np.nan, 0.0)}, hold_after=False)
