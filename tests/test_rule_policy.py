@@ -84,8 +84,8 @@ def test_stretch_then_cross_on_straight_cable() -> None:
     assert stretch.pick_node == j - 5
     q = np.asarray(stretch.place_xy)
     s = polyline_lengths(nodes[:, :2])
-    # Taut but not over-stretched: within the cable length from the clamp to the pick node.
-    assert np.linalg.norm(q - nodes[0, :2]) <= policy.taut * s[j - 5] + 1e-12
+    # Taut but not over-stretched: within the cable length from the clamped edge to the pick node.
+    assert np.linalg.norm(q - nodes[1, :2]) <= policy.taut * (s[j - 5] - s[1]) + 1e-12
     # Behind the fixture (toward the fixed end) and a little beyond its line on the target side
     # (+y): e = min(d, w) / 2 = 1.5 cm, then drawn slightly toward the clamp by the taut bound.
     assert q[0] < points[0].position[0] and 0.03 < q[1] < 0.03 + 0.015 + 1e-12

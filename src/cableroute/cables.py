@@ -36,7 +36,7 @@ class CableSpec:
     length: float = 0.8
     radius: float = 0.006
     mass: float = 0.06
-    young: float = 3.0e6
+    young: float = 4.0e5
     poisson: float = 0.3
     damping: float = 0.002
     friction: float = 0.6
@@ -64,7 +64,7 @@ class CableSpec:
         return replace(self, vertices=vertices)
 
 
-_THICK = dict(length=0.8, radius=0.006, mass=0.06, young=3.0e6, friction=0.6)
+_THICK = dict(length=0.8, radius=0.006, mass=0.06, young=4.0e5, friction=0.6)
 
 PRESETS: dict[str, CableSpec] = {
     "rope-red": CableSpec("rope-red", color=(0.85, 0.08, 0.08), **_THICK),
@@ -73,7 +73,7 @@ PRESETS: dict[str, CableSpec] = {
     "rope-orange": CableSpec("rope-orange", color=(0.98, 0.50, 0.08), **_THICK),
     "rope-blue": CableSpec("rope-blue", color=(0.10, 0.25, 0.85), **_THICK),
     "thin-rope-red": CableSpec(
-        "thin-rope-red", length=0.8, radius=0.0035, mass=0.025, young=2.0e6, friction=0.5,
+        "thin-rope-red", length=0.8, radius=0.0035, mass=0.025, young=4.0e5, friction=0.5,
         color=(0.80, 0.10, 0.10),
     ),
     "usb-red": CableSpec(

@@ -71,7 +71,7 @@ class Limits:
     """
 
     max_edge_strain: float = 0.10
-    max_fixture_force: float = 6.0
+    max_fixture_force: float = 10.0
 
 
 @dataclass(frozen=True)
@@ -83,12 +83,18 @@ class ExecutionConfig:
         retry_budget: closed loop only: planned steps allowed beyond the initial plan's length.
         limits: failure-mode-A thresholds.
         settle_time: time the cable is left to settle after both grippers let go, s.
+        lift_heights: carrying height of each primitive, m: a stretch drags the cable low
+            (lifting a short span high would over-stretch it), cross and insert lift it over
+            the posts.
     """
 
     closed_loop: bool = False
     retry_budget: int = 3
     limits: Limits = field(default_factory=Limits)
     settle_time: float = 0.5
+    lift_heights: dict[str, float] = field(
+        default_factory=lambda: {"stretch": 0.025, "cross": 0.09, "insert": 0.09}
+    )
 
 
 @dataclass
@@ -222,10 +228,11 @@ class Executor:
 
     def _execute_action(self, action: PrimitiveAction) -> GraspResult:
         robot = self.robots[action.robot]
-        grasp = robot.pick(action.pick_xy[0], action.pick_xy[1], action.pick_yaw)
+        lift = self.config.lift_heights.get(action.kind)
+        grasp = robot.pick(action.pick_xy[0], action.pick_xy[1], action.pick_yaw, lift)
         if not grasp.success:
             return grasp
-        robot.place(action.place_xy[0], action.place_xy[1])
+        robot.place(action.place_xy[0], action.place_xy[1], lift)
         if action.hold_after:
             robot.hold()
         return grasp

@@ -44,16 +44,17 @@ class Robot(Protocol):
 
     name: str
 
-    def pick(self, x: float, y: float, yaw: float) -> GraspResult:
-        """Descend at (x, y) with jaw yaw ``yaw`` (rad), close, and report whether the cable is held."""
+    def pick(self, x: float, y: float, yaw: float, lift: float | None = None) -> GraspResult:
+        """Descend at (x, y), close the jaws across a cable running along ``yaw`` (rad), lift to
+        ``lift`` m (None: the robot's default), and report whether the cable is held."""
         ...
 
     def move(self, path: NDArray[np.floating]) -> None:
         """Follow way-points (P, 3) in the table frame with smooth, speed-bounded motion."""
         ...
 
-    def place(self, x: float, y: float) -> None:
-        """Carry the held cable at lift height to above (x, y) and lower it onto the table."""
+    def place(self, x: float, y: float, lift: float | None = None) -> None:
+        """Carry the held cable at height ``lift`` (None: as lifted) to above (x, y), lower it."""
         ...
 
     def hold(self) -> None:

@@ -249,7 +249,11 @@ class Scenario:
         length = self.cable.length
         if self.layout.kind == "polyline" and self.layout.points:
             pts = np.vstack(
-                [start, start + self.cable.edge_length * direction, np.asarray(self.layout.points, float)]
+                [
+                    start,
+                    start + self.cable.edge_length * direction,
+                    np.asarray(self.layout.points, float),
+                ]
             )
             pts = _extend_to_length(pts, length)
         else:
@@ -273,7 +277,11 @@ class Scenario:
         r_cable = self.cable.radius
         for i, fx in enumerate(self.fixtures):
             centre = np.asarray(fx.position, dtype=float)
-            nxt = np.asarray(self.fixtures[i + 1].position, float) if i + 1 < len(self.fixtures) else centre
+            nxt = (
+                np.asarray(self.fixtures[i + 1].position, float)
+                if i + 1 < len(self.fixtures)
+                else centre
+            )
             travel = nxt - pts[-1]
             if np.linalg.norm(travel) < 1e-9:
                 travel = centre - pts[-1]
@@ -289,7 +297,9 @@ class Scenario:
             posts = fx.points()
             ahead = [float(np.dot(np.asarray(p.position) - pts[-1], travel)) for p in posts]
             for p in [posts[k] for k in np.argsort(ahead, kind="stable")]:
-                pts.append(np.asarray(p.position, float) - p.goal * left * (fx.post_radius + r_cable))
+                pts.append(
+                    np.asarray(p.position, float) - p.goal * left * (fx.post_radius + r_cable)
+                )
         return np.array(pts, dtype=float)
 
     def goal_route_length(self) -> float:
@@ -314,7 +324,9 @@ def _extend_to_length(pts: NDArray[np.float64], length: float) -> NDArray[np.flo
     return np.vstack([pts, pts[-1] + (length - s[-1]) * last])
 
 
-def point_polyline_distance(points: NDArray[np.floating], poly: NDArray[np.floating]) -> NDArray[np.float64]:
+def point_polyline_distance(
+    points: NDArray[np.floating], poly: NDArray[np.floating]
+) -> NDArray[np.float64]:
     """Distance from each point to a polyline (its segments, not only its vertices).
 
     Args:
@@ -342,13 +354,21 @@ def point_polyline_distance(points: NDArray[np.floating], poly: NDArray[np.float
 
 def _show(value: Any) -> str:
     """A short, TOML-like rendering of a value for error messages."""
-    if isinstance(value, dict):
-        text = "a table {" + ", ".join(list(value)[:4]) + ("...}" if len(value) > 4 else "}")
-    else:
-        try:
-            text = json.dumps(value, default=str)
-        except (TypeError, ValueError):
-            text = repr(value)
+
+    def render(v: Any) -> str:
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, str):
+            return json.dumps(v)
+        if isinstance(v, int | float):
+            return repr(v)
+        if isinstance(v, list | tuple):
+            return "[" + ", ".join(render(x) for x in v) + "]"
+        if isinstance(v, dict):
+            return "a table {" + ", ".join(list(v)[:4]) + (", ...}" if len(v) > 4 else "}")
+        return repr(v)
+
+    text = render(value)
     return text if len(text) <= 60 else text[:57] + "..."
 
 
@@ -374,7 +394,11 @@ class _Reader:
         for k in value:
             if k not in allowed:
                 close = difflib.get_close_matches(k, allowed, n=1, cutoff=0.6)
-                hint = f'did you mean "{close[0]}"?' if close else "expected one of: " + ", ".join(allowed)
+                hint = (
+                    f'did you mean "{close[0]}"?'
+                    if close
+                    else "expected one of: " + ", ".join(allowed)
+                )
                 raise self.error(f"{prefix}{k}", f"unknown key; {hint}")
         for k in required:
             if k not in value:
@@ -405,7 +429,10 @@ class _Reader:
             close = difflib.get_close_matches(value, choices, n=1, cutoff=0.6)
             hint = f' (did you mean "{close[0]}"?)' if close else ""
             raise self.error(
-                key, f"unknown value {_show(value)}; expected " + " or ".join(f'"{c}"' for c in choices) + hint
+                key,
+                f"unknown value {_show(value)}; expected "
+                + " or ".join(f'"{c}"' for c in choices)
+                + hint,
             )
         return value
 
@@ -430,13 +457,43 @@ class _Reader:
 
 
 _TOP_KEYS = (
-    "format_version", "name", "description", "cable", "fixed_end", "layout", "fixtures", "goal",
-    "camera", "appearance", "jitter", "table",
+    "format_version",
+    "name",
+    "description",
+    "cable",
+    "fixed_end",
+    "layout",
+    "fixtures",
+    "goal",
+    "camera",
+    "appearance",
+    "jitter",
+    "table",
 )
 _TOP_REQUIRED = ("format_version", "name", "cable", "fixed_end", "fixtures")
-_CABLE_FIELDS = ("length", "radius", "mass", "young", "poisson", "damping", "friction", "color", "vertices")
+_CABLE_FIELDS = (
+    "length",
+    "radius",
+    "mass",
+    "young",
+    "poisson",
+    "damping",
+    "friction",
+    "color",
+    "vertices",
+)
 _CABLE_CUSTOM_REQUIRED = ("length", "radius", "mass", "young")
-_FIXTURE_KEYS = ("name", "kind", "position", "goal", "yaw", "yaw_deg", "gap", "post_radius", "post_height")
+_FIXTURE_KEYS = (
+    "name",
+    "kind",
+    "position",
+    "goal",
+    "yaw",
+    "yaw_deg",
+    "gap",
+    "post_radius",
+    "post_height",
+)
 _CHANNEL_ONLY = ("yaw", "yaw_deg", "gap")
 
 
@@ -448,13 +505,16 @@ def _read_cable(rd: _Reader, value: Any) -> CableSpec:
             close = difflib.get_close_matches(preset, list(PRESETS), n=1, cutoff=0.6)
             hint = f' (did you mean "{close[0]}"?)' if close else ""
             raise rd.error(
-                "cable.preset", f"unknown preset {_show(preset)}{hint}; known presets: " + ", ".join(PRESETS)
+                "cable.preset",
+                f"unknown preset {_show(preset)}{hint}; known presets: " + ", ".join(PRESETS),
             )
         base = PRESETS[preset]
     else:
         for k in _CABLE_CUSTOM_REQUIRED:
             if k not in tab:
-                raise rd.error(f"cable.{k}", 'missing required key (give it, or use preset = "...")')
+                raise rd.error(
+                    f"cable.{k}", 'missing required key (give it, or use preset = "...")'
+                )
         base = CableSpec("custom")
     changes: dict[str, Any] = {}
     if "name" in tab:
@@ -482,10 +542,19 @@ def _read_side(rd: _Reader, value: Any, key: str) -> int:
 def _read_goal(rd: _Reader, value: Any, key: str, kind: str) -> tuple[int, ...]:
     if kind == "single":
         if isinstance(value, str) and value.strip().lower() in CHANNEL_GOAL_WORDS:
-            raise rd.error(key, f'{_show(value)} is a channel goal; a single takes "left" or "right" (or +1 / -1)')
+            raise rd.error(
+                key,
+                f'{_show(value)} is a channel goal; a single takes "left" or "right" (or +1 / -1)',
+            )
         return (_read_side(rd, value, key),)
     if isinstance(value, str) and value.strip().lower() in CHANNEL_GOAL_WORDS:
         return CHANNEL_GOAL_WORDS[value.strip().lower()]
+    if isinstance(value, str) and value.strip().lower() in SIGN_WORDS:
+        raise rd.error(
+            key,
+            f'{_show(value)} is a single\'s goal; a channel takes "through", "reverse" or '
+            "[left_post, right_post]",
+        )
     if isinstance(value, list):
         if len(value) != 2:
             raise rd.error(key, f"expected [left_post, right_post], got {_show(value)}")
@@ -542,17 +611,25 @@ def scenario_from_dict(data: dict[str, Any], source: str | None = None) -> Scena
     if not isinstance(data, dict):
         raise rd.error("", f"expected a table at the top level, got {_show(data)}")
     if "format_version" not in data:
-        raise rd.error("format_version", f"missing required key (this cableroute reads version {FORMAT_VERSION})")
+        raise rd.error(
+            "format_version",
+            f"missing required key (this cableroute reads version {FORMAT_VERSION})",
+        )
     version = rd.integer(data["format_version"], "format_version")
     if version != FORMAT_VERSION:
-        raise rd.error("format_version", f"unsupported version {version}; this cableroute reads version {FORMAT_VERSION}")
+        raise rd.error(
+            "format_version",
+            f"unsupported version {version}; this cableroute reads version {FORMAT_VERSION}",
+        )
     rd.table(data, "", _TOP_KEYS, _TOP_REQUIRED)
 
     name = rd.string(data["name"], "name")
     description = rd.string(data.get("description", ""), "description")
     cable = _read_cable(rd, data["cable"])
 
-    fe = rd.table(data["fixed_end"], "fixed_end", ("position", "heading", "heading_deg"), ("position",))
+    fe = rd.table(
+        data["fixed_end"], "fixed_end", ("position", "heading", "heading_deg"), ("position",)
+    )
     fx, fy = rd.vector(fe["position"], "fixed_end.position", 2, "[x, y]")
     heading = rd.angle(fe, "fixed_end", "heading", 0.0)
 
@@ -565,28 +642,43 @@ def scenario_from_dict(data: dict[str, Any], source: str | None = None) -> Scena
                 raise rd.error("layout.points", 'only a "polyline" layout has points')
         else:
             if "points" not in lt:
-                raise rd.error("layout.points", 'missing required key (a "polyline" layout needs points)')
+                raise rd.error(
+                    "layout.points", 'missing required key (a "polyline" layout needs points)'
+                )
             raw = lt["points"]
             if not isinstance(raw, list) or not raw:
-                raise rd.error("layout.points", f"expected a list of at least one [x, y], got {_show(raw)}")
+                raise rd.error(
+                    "layout.points", f"expected a list of at least one [x, y], got {_show(raw)}"
+                )
             pts = tuple(rd.vector(p, f"layout.points[{i}]", 2, "[x, y]") for i, p in enumerate(raw))
             layout = Layout("polyline", pts)  # type: ignore[arg-type]
 
     goals: dict[str, Any] = {}
     if "goal" in data:
-        goals = rd.table(data["goal"], "goal", tuple(data["goal"]) if isinstance(data["goal"], dict) else ())
+        goals = rd.table(
+            data["goal"], "goal", tuple(data["goal"]) if isinstance(data["goal"], dict) else ()
+        )
     raw_fixtures = data["fixtures"]
     if isinstance(raw_fixtures, dict):
-        raise rd.error("fixtures", "expected an array of tables ([[fixtures]]), got a single table ([fixtures])")
+        raise rd.error(
+            "fixtures",
+            "expected an array of tables ([[fixtures]]), got a single table ([fixtures])",
+        )
     if not isinstance(raw_fixtures, list) or not raw_fixtures:
-        raise rd.error("fixtures", f"expected at least one [[fixtures]] table, got {_show(raw_fixtures)}")
+        raise rd.error(
+            "fixtures", f"expected at least one [[fixtures]] table, got {_show(raw_fixtures)}"
+        )
     names = [f.get("name") for f in raw_fixtures if isinstance(f, dict)]
     for gname in goals:
         if gname not in names:
-            close = difflib.get_close_matches(gname, [n for n in names if isinstance(n, str)], n=1, cutoff=0.6)
+            close = difflib.get_close_matches(
+                gname, [n for n in names if isinstance(n, str)], n=1, cutoff=0.6
+            )
             hint = f' (did you mean "{close[0]}"?)' if close else ""
             known = ", ".join(str(n) for n in names)
-            raise rd.error(f"goal.{gname}", f"no fixture named {_show(gname)}{hint}; fixtures are {known}")
+            raise rd.error(
+                f"goal.{gname}", f"no fixture named {_show(gname)}{hint}; fixtures are {known}"
+            )
     fixtures = tuple(
         _read_fixture(
             rd, f, f"fixtures[{i}]", goals.get(f.get("name")) if isinstance(f, dict) else None
@@ -618,9 +710,13 @@ def scenario_from_dict(data: dict[str, Any], source: str | None = None) -> Scena
             if k in at:
                 app[k] = rd.vector(at[k], f"appearance.{k}", 3, "[r, g, b]")
         if "light_direction" in at:
-            app["light_direction"] = rd.vector(at["light_direction"], "appearance.light_direction", 3, "[x, y, z]")
+            app["light_direction"] = rd.vector(
+                at["light_direction"], "appearance.light_direction", 3, "[x, y, z]"
+            )
         if "table_texture" in at:
-            app["table_texture"] = rd.string(at["table_texture"], "appearance.table_texture", TEXTURES)
+            app["table_texture"] = rd.string(
+                at["table_texture"], "appearance.table_texture", TEXTURES
+            )
         if "light_intensity" in at:
             app["light_intensity"] = rd.number(at["light_intensity"], "appearance.light_intensity")
         appearance = Appearance(**app)
@@ -687,8 +783,18 @@ def validate_scenario(s: Scenario) -> None:
         raise rd.error("cable.color", f"each channel must be in [0, 1], got {_show(list(c.color))}")
     if c.vertices < 5:
         raise rd.error("cable.vertices", f"must be >= 5, got {c.vertices}")
+    if c.edge_length <= 2.0 * c.radius:
+        most = int(c.length / (2.0 * c.radius))  # edges; MuJoCo needs spacing > diameter
+        raise rd.error(
+            "cable.vertices",
+            f"{c.vertices} vertices make edges ({c.edge_length * 1000:.1f} mm) no longer than the "
+            f"cable's diameter ({2000 * c.radius:.1f} mm); use at most {most} vertices",
+        )
     if c.radius * 2 >= c.length:
-        raise rd.error("cable.radius", f"diameter {2 * c.radius:g} m must be far below the length {c.length:g} m")
+        raise rd.error(
+            "cable.radius",
+            f"diameter {2 * c.radius:g} m must be far below the length {c.length:g} m",
+        )
 
     tx, ty = s.table_size
     if not (tx > 0 and ty > 0):
@@ -703,19 +809,27 @@ def validate_scenario(s: Scenario) -> None:
             f"({x0:g}, {y0:g}) is off the {tx:g} x {ty:g} m table (|x| <= {hx:g}, |y| <= {hy:g})",
         )
     if s.layout.kind not in ("straight", "polyline"):
-        raise rd.error("layout.kind", f'expected "straight" or "polyline", got {_show(s.layout.kind)}')
+        raise rd.error(
+            "layout.kind", f'expected "straight" or "polyline", got {_show(s.layout.kind)}'
+        )
     if s.layout.kind == "polyline":
         if len(s.layout.points) < 1:
             raise rd.error("layout.points", "a polyline needs at least one point")
         for i, p in enumerate(s.layout.points):
             if len(p) != 2 or not all(math.isfinite(v) for v in p):
-                raise rd.error(f"layout.points[{i}]", f"expected [x, y] finite numbers, got {_show(list(p))}")
+                raise rd.error(
+                    f"layout.points[{i}]", f"expected [x, y] finite numbers, got {_show(list(p))}"
+                )
     cable_line = s.initial_polyline()
     dense = resample_polyline(cable_line, max(2, int(c.length / 0.005)))
     off = (np.abs(dense[:, 0]) > hx) | (np.abs(dense[:, 1]) > hy)
     if off.any():
         px, py = dense[int(np.argmax(off))]
-        raise rd.error("layout", f"the initial cable leaves the table at ({px:.3f}, {py:.3f})")
+        raise rd.error(
+            "layout",
+            f"the initial cable leaves the table at ({px:.3f}, {py:.3f}); check "
+            "fixed_end and the layout",
+        )
 
     seen: dict[str, int] = {}
     for i, f in enumerate(s.fixtures):
@@ -723,15 +837,22 @@ def validate_scenario(s: Scenario) -> None:
         if not f.name or "." in f.name:
             raise rd.error(f"{key}.name", f'must be non-empty and without ".", got {_show(f.name)}')
         if f.name in seen:
-            raise rd.error(f"{key}.name", f"duplicate fixture name {_show(f.name)} (also fixtures[{seen[f.name]}])")
+            raise rd.error(
+                f"{key}.name",
+                f"duplicate fixture name {_show(f.name)} (also fixtures[{seen[f.name]}])",
+            )
         seen[f.name] = i
         if f.kind not in ("single", "channel"):
             raise rd.error(f"{key}.kind", f'expected "single" or "channel", got {_show(f.kind)}')
         want = 1 if f.kind == "single" else 2
         if len(f.goal) != want or any(g not in (1, -1) for g in f.goal):
-            raise rd.error(f"{key}.goal", f"expected {want} sign(s) in {{+1, -1}}, got {_show(list(f.goal))}")
+            raise rd.error(
+                f"{key}.goal", f"expected {want} sign(s) in {{+1, -1}}, got {_show(list(f.goal))}"
+            )
         if not all(math.isfinite(v) for v in (*f.position, f.yaw)):
-            raise rd.error(f"{key}.position", f"expected finite numbers, got {_show(list(f.position))}")
+            raise rd.error(
+                f"{key}.position", f"expected finite numbers, got {_show(list(f.position))}"
+            )
         for k in ("post_radius", "post_height"):
             if not getattr(f, k) > 0:
                 raise rd.error(f"{key}.{k}", f"must be > 0, got {_show(getattr(f, k))}")
@@ -776,7 +897,9 @@ def validate_scenario(s: Scenario) -> None:
 
     cam = s.camera
     if not (cam.width >= 16 and cam.height >= 16):
-        raise rd.error("camera.width", f"image must be at least 16 x 16 px, got {cam.width} x {cam.height}")
+        raise rd.error(
+            "camera.width", f"image must be at least 16 x 16 px, got {cam.width} x {cam.height}"
+        )
     if not 0.0 < cam.fovy < 180.0:
         raise rd.error("camera.fovy", f"must be in (0, 180) degrees, got {_show(cam.fovy)}")
     if math.dist(cam.position, cam.target) < 1e-6:
@@ -784,11 +907,19 @@ def validate_scenario(s: Scenario) -> None:
     ap = s.appearance
     for k in ("table_rgb", "texture_rgb2", "background_rgb"):
         if not all(0.0 <= v <= 1.0 for v in getattr(ap, k)):
-            raise rd.error(f"appearance.{k}", f"each channel must be in [0, 1], got {_show(list(getattr(ap, k)))}")
+            raise rd.error(
+                f"appearance.{k}",
+                f"each channel must be in [0, 1], got {_show(list(getattr(ap, k)))}",
+            )
     if ap.table_texture not in TEXTURES:
-        raise rd.error("appearance.table_texture", f"expected one of {', '.join(TEXTURES)}, got {_show(ap.table_texture)}")
+        raise rd.error(
+            "appearance.table_texture",
+            f"expected one of {', '.join(TEXTURES)}, got {_show(ap.table_texture)}",
+        )
     if not 0.0 <= ap.light_intensity <= 1.0:
-        raise rd.error("appearance.light_intensity", f"must be in [0, 1], got {_show(ap.light_intensity)}")
+        raise rd.error(
+            "appearance.light_intensity", f"must be in [0, 1], got {_show(ap.light_intensity)}"
+        )
     if np.linalg.norm(ap.light_direction) < 1e-9:
         raise rd.error("appearance.light_direction", "must not be zero")
     for k in ("cable_shape", "fixture_position", "cable_heading"):
@@ -950,7 +1081,12 @@ def scenario_to_dict(s: Scenario) -> dict[str, Any]:
 
     fixtures = []
     for f in s.fixtures:
-        d: dict[str, Any] = {"name": f.name, "kind": f.kind, "position": list(f.position), "goal": _goal_value(f)}
+        d: dict[str, Any] = {
+            "name": f.name,
+            "kind": f.kind,
+            "position": list(f.position),
+            "goal": _goal_value(f),
+        }
         if f.kind == "channel":
             d["yaw"] = f.yaw
             d["gap"] = f.gap
@@ -963,7 +1099,10 @@ def scenario_to_dict(s: Scenario) -> dict[str, Any]:
         layout["points"] = [list(p) for p in s.layout.points]
 
     def plain(obj: Any) -> dict[str, Any]:
-        return {f.name: list(v) if isinstance(v := getattr(obj, f.name), tuple) else v for f in fields(obj)}
+        return {
+            f.name: list(v) if isinstance(v := getattr(obj, f.name), tuple) else v
+            for f in fields(obj)
+        }
 
     return {
         "format_version": FORMAT_VERSION,

@@ -101,7 +101,9 @@ def _cut(pts: NDArray[np.float64], length: float) -> NDArray[np.float64]:
     return pts[: max(keep, 2)]
 
 
-def _sign_along(nodes: NDArray[np.float64], points: NDArray[np.float64], cable_radius: float) -> NDArray[np.int8]:
+def _sign_along(
+    nodes: NDArray[np.float64], points: NDArray[np.float64], cable_radius: float
+) -> NDArray[np.int8]:
     return spatial_state(nodes, points, cable_radius=cable_radius).signs
 
 
@@ -133,10 +135,14 @@ def _try_generate(
         m = 12
         idx = np.linspace(0, len(dense_init) - 1, m + 1).round().astype(int)[1:]
         keep = polyline_lengths(dense_init)[idx] > 2.0 * cable.edge_length
-        layout = Layout("polyline", tuple((float(p[0]), float(p[1])) for p in dense_init[idx][keep]))
+        layout = Layout(
+            "polyline", tuple((float(p[0]), float(p[1])) for p in dense_init[idx][keep])
+        )
     else:
         layout = Layout()
-    init_scn = Scenario("probe", cable, (x0, y0, heading), (), layout=layout, table_size=tuple(table))  # type: ignore[arg-type]
+    init_scn = Scenario(
+        "probe", cable, (x0, y0, heading), (), layout=layout, table_size=tuple(table)
+    )  # type: ignore[arg-type]
     init_line = init_scn.initial_polyline()
     if not _inside(resample_polyline(init_line, 200), half, r_c + 0.01):
         return None
@@ -174,12 +180,25 @@ def _try_generate(
         if rng.random() < channel_prob:
             gap = rng.uniform(2 * r_c + 0.006, 2 * r_c + 0.014)
             yaw = math.atan2(t[1], t[0])
-            options.append(FixtureSpec(name, "channel", (float(p[0]), float(p[1])), (1, -1), yaw=yaw, gap=gap,
-                                       post_radius=post_radius))
+            options.append(
+                FixtureSpec(
+                    name,
+                    "channel",
+                    (float(p[0]), float(p[1])),
+                    (1, -1),
+                    yaw=yaw,
+                    gap=gap,
+                    post_radius=post_radius,
+                )
+            )
         sides = [1, -1] if rng.random() < 0.5 else [-1, 1]
         for g in sides:  # g = +1: post left of the route
             q = p + g * left * (post_radius + r_c + CONTACT_SLACK)
-            options.append(FixtureSpec(name, "single", (float(q[0]), float(q[1])), (g,), post_radius=post_radius))
+            options.append(
+                FixtureSpec(
+                    name, "single", (float(q[0]), float(q[1])), (g,), post_radius=post_radius
+                )
+            )
         chosen = None
         for fx in options:
             pp = np.array([pt.position for pt in fx.points()])
@@ -256,14 +275,22 @@ def generate_scenario(
     else:
         lo, hi = (int(v) for v in n_fixtures)
     if not 1 <= lo <= hi:
-        raise ScenarioError(f"generate_scenario: n_fixtures must be >= 1 (lo <= hi), got {n_fixtures!r}")
+        raise ScenarioError(
+            f"generate_scenario: n_fixtures must be >= 1 (lo <= hi), got {n_fixtures!r}"
+        )
     if not 0.0 <= channel_prob <= 1.0:
-        raise ScenarioError(f"generate_scenario: channel_prob must be in [0, 1], got {channel_prob}")
+        raise ScenarioError(
+            f"generate_scenario: channel_prob must be in [0, 1], got {channel_prob}"
+        )
     if layout not in ("straight", "polyline", "random"):
-        raise ScenarioError(f'generate_scenario: layout must be "straight", "polyline" or "random", got {layout!r}')
+        raise ScenarioError(
+            f'generate_scenario: layout must be "straight", "polyline" or "random", got {layout!r}'
+        )
     if cable is None:
         if preset not in PRESETS:
-            raise ScenarioError(f"generate_scenario: unknown preset {preset!r}; known presets: {', '.join(PRESETS)}")
+            raise ScenarioError(
+                f"generate_scenario: unknown preset {preset!r}; known presets: {', '.join(PRESETS)}"
+            )
         cable = PRESETS[preset]
     table = np.asarray(table_size, dtype=float)
     rng = np.random.default_rng(seed)

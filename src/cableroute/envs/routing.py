@@ -84,7 +84,7 @@ class CableRoutingEnv(gym.Env):
         self.observation_space = spaces.Dict(
             {
                 "rgb": spaces.Box(0, 255, (self.height, self.width, 3), dtype=np.uint8),
-                "depth": spaces.Box(0.0, np.inf, (self.height, self.width), dtype=np.float32),
+                "depth": spaces.Box(0.0, 20.0, (self.height, self.width), dtype=np.float32),
             }
         )
         self.world = None

@@ -41,7 +41,7 @@ def trial_scenario(scenario: Scenario, seed: int | None) -> Scenario:
     return perturb(scenario, seed)
 
 
-def make_state_source(mode: str, world, *, seed: int = 0):
+def make_state_source(mode: str, world, *, seed: int = 0, robots=()):
     """The state source of a perception mode (ground truth or the RGB-D estimator)."""
     from cableroute.sim.sources import GroundTruthSource
 
@@ -57,6 +57,7 @@ def make_state_source(mode: str, world, *, seed: int = 0):
             fixed_end=sc.fixed_end[:2],
             cable_length=sc.cable.length,
             cable_radius=sc.cable.radius,
+            robots=robots,
         )
     raise CableRouteError(f"unknown perception mode {mode!r}; choose one of {', '.join(PERCEPTION_MODES)}")
 
@@ -105,7 +106,7 @@ def run_episode(
         sc = trial_scenario(base, seed)
         world = CableWorld(sc)
         robots = make_robots(world)
-        source = make_state_source(perception, world, seed=seed or 0)
+        source = make_state_source(perception, world, seed=seed or 0, robots=robots)
         truth = GroundTruthSource(world)
         if video is not None:
             from cableroute.sim.recorder import VideoRecorder

@@ -174,14 +174,23 @@ def distances_to_chain(
         return np.zeros(0)
     if x.shape[0] == 1:
         return np.linalg.norm(p - x[0], axis=1)
+    # centred float32 (M, K) arrays: ~1e-7 m resolution over a table, half the memory traffic
     centre = x.mean(axis=0)
-    p = p - centre
-    a = x[:-1] - centre
-    d = np.diff(x, axis=0)
-    dd = np.maximum(np.einsum("kd,kd->k", d, d), 1e-18)
-    # ||p - a - t d||^2 with t clipped to [0, 1], written with matrix products: (M, K) arrays only
-    pa = (p * p).sum(axis=1)[:, None] - 2.0 * (p @ a.T) + (a * a).sum(axis=1)[None, :]
-    pad = p @ d.T - np.einsum("kd,kd->k", a, d)[None, :]
-    t = np.clip(pad / dd, 0.0, 1.0)
-    d2 = pa - 2.0 * t * pad + t * t * dd
-    return np.sqrt(np.maximum(d2.min(axis=1), 0.0))
+    p32 = (p - centre).astype(np.float32)
+    a = (x[:-1] - centre).astype(np.float32)
+    d = np.diff(x, axis=0).astype(np.float32)
+    dd = np.maximum(np.einsum("kd,kd->k", d, d), np.float32(1e-18))
+    # |p - a - t d|^2 = |p - a|^2 - 2 t (p - a).d + t^2 |d|^2 with t = clip((p - a).d / |d|^2)
+    pad = p32 @ d.T
+    pad -= np.einsum("kd,kd->k", a, d)[None, :]
+    t = pad / dd
+    np.clip(t, 0.0, 1.0, out=t)
+    d2 = p32 @ a.T
+    d2 *= -2.0
+    d2 += np.einsum("md,md->m", p32, p32)[:, None]
+    d2 += np.einsum("kd,kd->k", a, a)[None, :]
+    pad *= 2.0
+    pad -= t * dd
+    pad *= t  # t (2 (p - a).d - t |d|^2)
+    d2 -= pad
+    return np.sqrt(np.maximum(d2.min(axis=1), 0.0)).astype(np.float64)

@@ -41,7 +41,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.sparse import coo_matrix
+from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import connected_components, dijkstra, minimum_spanning_tree
 from scipy.spatial import cKDTree
 
@@ -103,28 +103,52 @@ def _union_find_mst(
     return np.asarray(chosen, dtype=np.intp)
 
 
-def _outward_directions(
-    centres: NDArray[np.float64], radius: float
+def _strand_ends(
+    centres: NDArray[np.float64],
+    tree_graph: csr_matrix,
+    comp: NDArray[np.intp],
+    end_radius: float,
+    direction_length: float,
 ) -> tuple[NDArray[np.bool_], NDArray[np.float64]]:
-    """Find the clusters at the end of a strand and the direction pointing out of it.
+    """Clusters near the two geodesic extremities (tips) of each component, and the direction
+    pointing out of their tip.
 
-    A cluster is an end when the centroid of its neighbours within ``radius`` lies off it by
-    more than ``0.3 * radius`` (inside a strand the neighbours surround it); the outward
-    direction points from that centroid to the cluster. Isolated clusters are ends with no
-    direction (zero vector).
+    The tips are found by a double sweep on the component's minimum spanning tree (farthest
+    cluster from a seed, then farthest from that); the clusters within ``end_radius`` of a tip
+    along the tree form its end. The outward direction points from the centroid of the
+    component's clusters within ``direction_length`` (Euclidean) of the end's centroid to that
+    centroid; blobs too compact for a direction get none (zero vector).
     """
     n = centres.shape[0]
-    pairs = cKDTree(centres).query_pairs(radius, output_type="ndarray").reshape(-1, 2)
-    a = coo_matrix(
-        (np.ones(2 * len(pairs)), (np.r_[pairs[:, 0], pairs[:, 1]], np.r_[pairs[:, 1], pairs[:, 0]])),
-        shape=(n, n),
-    ).tocsr()
-    deg = np.asarray(a.sum(axis=1)).ravel()
-    mean = (a @ centres) / np.maximum(deg, 1)[:, None]
-    out = np.where(deg[:, None] > 0, centres - mean, 0.0)
-    norm = np.linalg.norm(out, axis=1)
-    is_end = (deg == 0) | (norm > 0.3 * radius)
-    direction = np.divide(out, norm[:, None], out=np.zeros_like(out), where=norm[:, None] > 1e-12)
+    n_comp = int(comp.max()) + 1
+    seeds = np.full(n_comp, -1, dtype=np.intp)
+    seeds[comp[::-1]] = np.arange(n)[::-1]  # first cluster of each component
+
+    def farthest(indices: NDArray[np.intp]) -> tuple[NDArray[np.float64], NDArray[np.intp]]:
+        dist = dijkstra(tree_graph, directed=False, indices=indices, min_only=True)
+        order = np.lexsort((dist, comp))  # by component, then distance
+        last = np.r_[comp[order][1:] != comp[order][:-1], True]
+        far = np.empty(n_comp, dtype=np.intp)
+        far[comp[order][last]] = order[last]
+        return dist, far
+
+    _, tip1 = farthest(seeds)
+    d1, tip2 = farthest(tip1)
+    d2, _ = farthest(tip2)
+    is_end = (d1 <= end_radius) | (d2 <= end_radius)
+    direction = np.zeros_like(centres)
+    ctree = cKDTree(centres)
+    for d, other in ((d1, d2), (d2, d1)):
+        mine = (d <= end_radius) & (d <= other)
+        for c in np.unique(comp[mine]):
+            sel = mine & (comp == c)
+            tip = centres[sel].mean(axis=0)
+            near = np.asarray(ctree.query_ball_point(tip, direction_length), dtype=np.intp)
+            near = near[comp[near] == c]
+            out = tip - centres[near].mean(axis=0)
+            norm = float(np.linalg.norm(out))
+            if norm > 0.25 * direction_length:  # long enough to have a direction
+                direction[sel] = out / norm
     return is_end, direction
 
 
@@ -139,11 +163,14 @@ def _bridge_components(
     that leave each end within ``max_bridge_angle`` of its outward direction, as an MST over
     components (so bridging never adds a loop and never links the middle of a strand)."""
     n = centres.shape[0]
-    graph = coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
+    lengths = np.linalg.norm(centres[edges[:, 0]] - centres[edges[:, 1]], axis=1)
+    graph = coo_matrix((np.maximum(lengths, 1e-9), (edges[:, 0], edges[:, 1])), shape=(n, n))
     n_comp, comp = connected_components(graph, directed=False)
     if n_comp <= 1 or max_gap <= 0:
         return edges, 0
-    is_end, outward = _outward_directions(centres, end_radius)
+    is_end, outward = _strand_ends(
+        centres, minimum_spanning_tree(graph).tocsr(), comp, end_radius, 4.0 * end_radius
+    )
     ends = np.flatnonzero(is_end)
     if len(ends) < 2:
         return edges, 0
@@ -262,7 +289,10 @@ def _local_linear(
     grid: NDArray[np.float64],
     bandwidth: float,
 ) -> NDArray[np.float64]:
-    """Local-linear Gaussian-kernel regression of x (J, D) on t (J,) evaluated at ``grid``."""
+    """Local-linear Gaussian-kernel regression of x (J, D) on t (J,) evaluated at ``grid``.
+
+    Grid points with little kernel mass (inside a gap of the data) are dropped from the output.
+    """
     dt = t[None, :] - grid[:, None]
     k = weight[None, :] * np.exp(-0.5 * (dt / bandwidth) ** 2)
     s0, s1, s2 = k.sum(1), (k * dt).sum(1), (k * dt * dt).sum(1)
@@ -271,7 +301,10 @@ def _local_linear(
     safe = den > 1e-12 * np.maximum(s0 * s2, 1e-300)
     out = t0 / np.maximum(s0, 1e-300)[:, None]
     out[safe] = (s2[safe, None] * t0[safe] - s1[safe, None] * t1[safe]) / den[safe, None]
-    return out
+    # inside a gap the fit would extrapolate from one side: leave it out, the line jumps across
+    supported = s0 >= 0.1 * float(np.median(s0))
+    supported[[0, -1]] |= ~supported.any()
+    return out[supported]
 
 
 def initialize_chain(
@@ -282,8 +315,8 @@ def initialize_chain(
     voxel: float = 0.05,
     fine_voxel: float = 0.01,
     connect_radius: float | None = None,
-    max_gap: float = 0.06,
-    max_bridge_angle_deg: float = 60.0,
+    max_gap: float = 0.10,
+    max_bridge_angle_deg: float = 75.0,
     max_start_dist: float = 0.08,
     min_cluster_frac: float = 0.25,
     w_gap: float = 1.0,
@@ -356,7 +389,7 @@ def initialize_chain(
     tree = cKDTree(centres)
     edges = tree.query_pairs(radius, output_type="ndarray").reshape(-1, 2)
     edges, n_bridges = _bridge_components(
-        centres, edges, max_gap, 2.5 * fine_voxel, np.radians(max_bridge_angle_deg)
+        centres, edges, max_gap, 1.5 * fine_voxel, np.radians(max_bridge_angle_deg)
     )
     lengths = np.linalg.norm(centres[edges[:, 0]] - centres[edges[:, 1]], axis=1)
     graph = coo_matrix(
@@ -375,10 +408,8 @@ def initialize_chain(
     heaviest = near[comp_mass[comp[near]] == comp_mass[comp[near]].max()]
     start = int(heaviest[np.argmin(np.linalg.norm(centres[heaviest] - start_pos, axis=1))])
 
-    # 3. Reeb graph of the geodesic distance from the fixed end, measured along the minimum
-    # spanning tree: a stray blob that touches two strands would be a shortcut in the full
-    # graph, but the tree keeps only one of its two links
-    geo = dijkstra(minimum_spanning_tree(graph), directed=False, indices=start)
+    # 3. Reeb graph of the geodesic distance from the fixed end
+    geo = dijkstra(graph, directed=False, indices=start)
     reach = np.isfinite(geo)
     level = np.full(n_fine, -1, dtype=np.int64)
     level[reach] = np.floor(geo[reach] / voxel).astype(np.int64)
@@ -439,10 +470,15 @@ def initialize_chain(
         if (fine_pts.mean(axis=0) - start_pos) @ axis < 0:
             axis = -axis
         t = c @ axis
+    t_lo = float(t.min())
+    if include_fixed_end and len(path) >= 2:
+        # nothing of the cable lies behind the clamp: start the line where the fixed end projects
+        t_fe = float(_arc_positions(start_pos[None, :], np.zeros(1, np.intp), path_pts)[0])
+        t_lo = min(max(t_lo, t_fe), float(t.max()))
     step = 0.5 * fine_voxel
-    grid = np.arange(t.min(), t.max() + 0.5 * step, step)
+    grid = np.arange(t_lo, t.max() + 0.5 * step, step)
     if len(grid) < 2:
-        grid = np.array([t.min(), t.max()])
+        grid = np.array([t_lo, t.max()])
     line = _local_linear(t, fine_pts, fine_w, grid, bandwidth)
     if include_fixed_end:
         away = np.linalg.norm(line - start_pos, axis=1) > bandwidth

@@ -86,19 +86,24 @@ def recolor_cable(
     rng: np.random.Generator,
     *,
     color: Sequence[float] | None = None,
+    margin: float = 0.75 * DEFAULT_CONTRAST_MARGIN,
 ) -> NDArray[np.uint8]:
     """Repaint the cable pixels with a new colour, keeping the rope's shading.
 
     The original luminance inside the mask, normalised by its 90th percentile, is the shading
     factor ``s``: the new pixel is ``c * min(s, 1) + (1 - c) * max(s - 1, 0)`` (highlights
-    above the reference blend towards white), plus a slight random hue/brightness variation
-    along the image and pixel noise. Pixels outside ``mask`` are returned unchanged.
+    above the reference blend towards white), times a slow brightness ramp across the frame,
+    plus pixel noise. A random colour is redrawn (up to 20 times) while more than 10 % of the
+    background pixels bordering the cable are within ``margin`` (CIE76) of it, so the
+    recoloured cable still contrasts with its surroundings (the paper's assumption 4).
+    Pixels outside ``mask`` are returned unchanged.
 
     Args:
         rgb: (H, W, 3) uint8 RGB frame.
         mask: (H, W) bool cable mask.
         rng: random generator.
         color: base colour RGB in 0..1; random (:func:`random_cable_color`) if None.
+        margin: contrast margin to the surrounding background for random colours.
 
     Returns:
         (H, W, 3) uint8 RGB frame, a new array.
@@ -107,10 +112,31 @@ def recolor_cable(
     out = a.copy()
     if not m.any():
         return out
-    c = random_cable_color(rng) if color is None else np.asarray(color, dtype=np.float32)
     lum = _luminance(a[m])
     ref = max(float(np.percentile(lum, 90)), 1.0)
     s = (lum / ref).astype(np.float32)[:, None]
+    if color is not None:
+        c = np.asarray(color, dtype=np.float32)
+    else:
+        ring = cv2.dilate(m.astype(np.uint8), np.ones((7, 7), np.uint8)).astype(bool) & ~m
+        ring_px = a[ring]
+        if len(ring_px) > 2000:
+            ring_px = ring_px[rng.choice(len(ring_px), 2000, replace=False)]
+        ring_lab = _rgb_to_lab(ring_px.astype(np.float32)) if len(ring_px) else None
+        s_med = float(np.median(s))
+        c, best = None, np.inf
+        for _ in range(20):
+            cand = random_cable_color(rng)
+            if ring_lab is None:
+                c = cand
+                break
+            lab = _rgb_to_lab((cand * min(s_med, 1.0) * 255.0).astype(np.float32))
+            close = float(np.mean(np.linalg.norm(ring_lab - lab, axis=-1) < margin))
+            if close < best:
+                c, best = cand, close
+            if close <= 0.1:
+                break
+        assert c is not None
     # Slow brightness variation across the frame (uneven lighting along the cable).
     h, w = m.shape
     gy, gx = np.linspace(-1, 1, h, dtype=np.float32), np.linspace(-1, 1, w, dtype=np.float32)

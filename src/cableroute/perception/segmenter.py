@@ -50,8 +50,9 @@ class Segmenter:
         input_size: (height, width) the frame is resized to before the net, px.
         threshold: probability above which a pixel is cable.
         config: the json config the weights came with (kept for reference).
-        threads: torch intra-op threads, capped at 2 (perception shares the CPU with the
-            simulator and planner).
+        threads: torch intra-op threads, capped at 2; only ever lowers the process-wide
+            setting. Default 1: perception shares the CPU with the simulator and planner,
+            and on a busy 2-core machine 2 threads ran several times slower than 1.
     """
 
     def __init__(
@@ -61,7 +62,7 @@ class Segmenter:
         *,
         threshold: float = 0.5,
         config: dict[str, Any] | None = None,
-        threads: int = MAX_THREADS,
+        threads: int = 1,
     ) -> None:
         self.model = model.eval()
         self.input_size = (int(input_size[0]), int(input_size[1]))
@@ -75,7 +76,7 @@ class Segmenter:
 
     @classmethod
     def from_bytes(
-        cls, weights: bytes, config: dict[str, Any], *, source: str = "<bytes>"
+        cls, weights: bytes, config: dict[str, Any], *, source: str = "<bytes>", threads: int = 1
     ) -> Segmenter:
         """Build from the bytes of a ``.pt`` state dict and its parsed json config.
 
@@ -104,10 +105,11 @@ class Segmenter:
             (int(size[0]), int(size[1])),
             threshold=float(config.get("threshold", 0.5)),
             config=config,
+            threads=threads,
         )
 
     @classmethod
-    def from_checkpoint(cls, path: str | Path) -> Segmenter:
+    def from_checkpoint(cls, path: str | Path, *, threads: int = 1) -> Segmenter:
         """Load exported weights (``x.pt`` + ``x.json``, either path) or a training checkpoint.
 
         A training checkpoint (``checkpoints/epoch_NNN.pt`` of
@@ -127,7 +129,7 @@ class Segmenter:
                 config = json.loads(cpath.read_text())
             except json.JSONDecodeError as exc:
                 raise PerceptionError(f"{cpath}: invalid JSON ({exc})") from exc
-            return cls.from_bytes(p.read_bytes(), config, source=str(p))
+            return cls.from_bytes(p.read_bytes(), config, source=str(p), threads=threads)
         try:
             ck = torch.load(p, map_location="cpu", weights_only=True)
         except Exception as exc:  # noqa: BLE001 - any unpickling failure is a bad file
@@ -140,18 +142,21 @@ class Segmenter:
         model.load_state_dict(ck["model"])
         size = ck["config"]["image_size"]
         return cls(
-            model, (int(size[0]), int(size[1])), config={"checkpoint": str(p), **ck["config"]}
+            model,
+            (int(size[0]), int(size[1])),
+            config={"checkpoint": str(p), **ck["config"]},
+            threads=threads,
         )
 
     @classmethod
-    def default(cls) -> Segmenter:
+    def default(cls, *, threads: int = 1) -> Segmenter:
         """The shipped weights ``cableroute/weights/unet_seg.pt`` (+ ``.json``), hash-checked.
 
         Raises:
             PerceptionError: the weights are not shipped with this installation, or their
                 hash does not match.
         """
-        return load_packaged(WEIGHTS_PACKAGE, f"{WEIGHTS_SUBDIR}/{WEIGHTS_STEM}")
+        return load_packaged(WEIGHTS_PACKAGE, f"{WEIGHTS_SUBDIR}/{WEIGHTS_STEM}", threads=threads)
 
     # ------------------------------------------------------------------ inference
 
@@ -187,7 +192,7 @@ class Segmenter:
         return z > t
 
 
-def load_packaged(package: str, stem: str) -> Segmenter:
+def load_packaged(package: str, stem: str, *, threads: int = 1) -> Segmenter:
     """Load ``<stem>.pt`` + ``<stem>.json`` shipped inside ``package`` (importlib.resources).
 
     Raises:
@@ -207,7 +212,9 @@ def load_packaged(package: str, stem: str) -> Segmenter:
         raise PerceptionError(f"{package}/{stem}.json: invalid JSON ({exc})") from exc
     if "sha256" not in config:
         raise PerceptionError(f"{package}/{stem}.json records no sha256 of the weights")
-    return Segmenter.from_bytes(wres.read_bytes(), config, source=f"{package}/{stem}.pt")
+    return Segmenter.from_bytes(
+        wres.read_bytes(), config, source=f"{package}/{stem}.pt", threads=threads
+    )
 
 
 class ColorFilterSegmenter:

@@ -135,9 +135,10 @@ def deforming_sequence(
 ) -> tuple[list[NDArray[np.float64]], NDArray[np.float64], NDArray[np.float64]]:
     """A cable clamped at ``start`` that bends smoothly over time, with a gripper-sized occluder.
 
-    The curvature is a sum of three low-order modes whose amplitudes and the clamp heading follow
-    smooth random trajectories; the occluder sits over a cable point that drifts along the cable
-    (as a gripper holding and moving it would).
+    The curvature is a sum of three low-order modes and a local bend (5 cm wide, up to 15 1/m)
+    at a cable point that drifts along the cable; their amplitudes and the clamp heading follow
+    smooth random trajectories. The occluder sits over that point, as a gripper bending the cable
+    there would.
 
     Args:
         n_frames: number of frames T.
@@ -156,18 +157,26 @@ def deforming_sequence(
         nodes equally spaced from the fixed end; (T, 2) occluder centres (NaN when none).
     """
     t = np.arange(n_frames) * speed / 30.0
-    freq = rng.uniform(0.15, 0.45, (4,))
-    phase = rng.uniform(0, 2 * np.pi, (4,))
-    amp = np.array([4.0, 6.0, 5.0, 0.35])
+    freq = rng.uniform(0.03, 0.08, (5,))
+    phase = rng.uniform(0, 2 * np.pi, (5,))
+    amp = np.array([4.0, 6.0, 5.0, 0.35, 15.0])
     coeff = amp * np.sin(2 * np.pi * freq * t[:, None] + phase)
-    grip_s = length * (0.55 + 0.25 * np.sin(2 * np.pi * 0.2 * t + rng.uniform(0, 6.3)))
+    grip_s = length * (0.55 + 0.25 * np.sin(2 * np.pi * 0.04 * t + rng.uniform(0, 6.3)))
     points, nodes, occ = [], [], []
     for k in range(n_frames):
-        a1, a2, a3, h = coeff[k]
+        a1, a2, a3, h, ag = coeff[k]
+        sg = grip_s[k]
 
-        def kappa(s: NDArray[np.float64], a1: float = a1, a2: float = a2, a3: float = a3) -> NDArray[np.float64]:
+        def kappa(
+            s: NDArray[np.float64], a1: float = a1, a2: float = a2, a3: float = a3,
+            ag: float = ag, sg: float = sg,
+        ) -> NDArray[np.float64]:
             u = s / length
-            return a1 * np.sin(np.pi * u) + a2 * np.sin(2 * np.pi * u) + a3 * np.cos(3 * np.pi * u)
+            # three global modes plus a local bend where the "gripper" holds the cable
+            return (
+                a1 * np.sin(np.pi * u) + a2 * np.sin(2 * np.pi * u) + a3 * np.cos(3 * np.pi * u)
+                + ag * np.exp(-0.5 * ((s - sg) / 0.05) ** 2)
+            )
 
         line = curve_from_curvature(kappa, length=length, start=start, heading=float(h))
         nodes.append(resample_polyline(line, n_nodes))

@@ -19,9 +19,9 @@ fixture's ``-n`` side, so the cable must be brought to the side ``u = -s * n`` o
   distance). The held point is then on the fixture's line or slightly on the target side, so the
   subsequent cross/insert wraps the cable round the fixture; since ``e < w`` the straight cable
   from ``q`` to where it runs now still passes the fixture on its current side (the stretch does
-  not cross it). To pull taut without over-stretching, ``q`` is drawn toward node 0 until its
-  straight-line distance from node 0 is at most ``taut`` times the cable length between node 0
-  and node ``k``. Node 0 is the only anchor the rule knows: cable wrapped round earlier fixtures
+  not cross it). To pull taut without over-stretching, ``q`` is drawn toward node 1 (the end of
+  the clamped first edge) until its straight-line distance from node 1 is at most ``taut`` times
+  the cable length between node 1 and node ``k``. The clamp is the only anchor the rule knows: cable wrapped round earlier fixtures
   needs more length than the straight line, so this bound can still over-stretch (the paper's
   failure mode A for the rule-based policy).
 """
@@ -57,7 +57,7 @@ class RulePolicy:
 
     name = "rule"
 
-    def __init__(self, c: int = 5, d: float = 0.05, taut: float = 0.98) -> None:
+    def __init__(self, c: int = 5, d: float = 0.05, taut: float = 0.9) -> None:
         if int(c) != c or c < 1:
             raise ValueError(f"c must be a positive integer, got {c!r}")
         if not np.isfinite(d) or d <= 0.0:
@@ -101,8 +101,9 @@ class RulePolicy:
             w = float(project_onto_cable(nodes, p[None, :]).distance[0])
             e = 0.5 * min(self.d, w)
             place = p - a * t + e * u
-            anchor = nodes[0, :2]
-            reach = self.taut * float(s[pick])
+            # node 1 ends the clamped first edge: the cable can only leave the clamp from there
+            anchor = nodes[1, :2]
+            reach = self.taut * float(s[pick] - s[1])
             span = float(np.linalg.norm(place - anchor))
             if span > reach:
                 place = anchor + (place - anchor) * (reach / span)

@@ -160,8 +160,41 @@ def _grasp_equalities(sc: Scenario) -> str:
     return "\n    ".join(lines)
 
 
-def build_scene_xml(sc: Scenario, *, timestep: float = 0.002) -> str:
-    """Return the MJCF text of the scene of scenario ``sc`` (already perturbed for a trial)."""
+@dataclass(frozen=True)
+class Distractor:
+    """A static object on the table that is not a fixture (clutter for perception data).
+
+    Attributes:
+        shape: MuJoCo geom type: ``"box"``, ``"cylinder"`` or ``"sphere"``.
+        position: (x, y, z) centre, table frame, m.
+        size: MuJoCo geom size, m.
+        rgba: colour.
+        yaw: rotation about z, rad.
+    """
+
+    shape: str
+    position: tuple[float, float, float]
+    size: tuple[float, ...]
+    rgba: tuple[float, float, float, float]
+    yaw: float = 0.0
+
+
+def _distractors_xml(distractors) -> str:
+    parts = []
+    for i, o in enumerate(distractors):
+        quat = (math.cos(o.yaw / 2), 0.0, 0.0, math.sin(o.yaw / 2))
+        parts.append(
+            f'<geom name="distractor{i}" type="{o.shape}" size="{_fmt(o.size)}" pos="{_fmt(o.position)}" '
+            f'quat="{_fmt(quat)}" rgba="{_fmt(o.rgba)}" contype="0" conaffinity="0"/>'
+        )
+    return "\n    ".join(parts)
+
+
+def build_scene_xml(sc: Scenario, *, timestep: float = 0.002, distractors=()) -> str:
+    """Return the MJCF text of the scene of scenario ``sc`` (already perturbed for a trial).
+
+    ``distractors``: optional :class:`Distractor` objects (visual only, no collisions).
+    """
     tx, ty = sc.table_size
     app = sc.appearance
     cam = sc.camera
@@ -197,6 +230,7 @@ def build_scene_xml(sc: Scenario, *, timestep: float = 0.002) -> str:
     <camera name="rgbd" pos="{_fmt(cam.position)}" xyaxes="{_xyaxes_look_at(cam.position, cam.target)}" fovy="{cam.fovy}"/>
     {_clamp_xml(sc)}
     {_fixtures_xml(sc)}
+    {_distractors_xml(distractors)}
     {_cable_xml(sc)}
     {grippers}
   </worldbody>

@@ -66,7 +66,9 @@ class SafetyMonitor:
         ]
         self._post_names = [p.name for p in world.fixture_points]
         self._post_index = {int(gid): i for i, gid in enumerate(world.post_geoms)}
-        self._force = np.zeros(6)
+        self._post_ids = np.asarray(world.post_geoms, dtype=int)
+        self._post_lookup = np.full(world.model.ngeom + 1, -1, dtype=int)  # [-1] for flex contacts
+        self._post_lookup[self._post_ids] = np.arange(len(self._post_ids))
         self._fromto = np.zeros(6)
         self.reset()
 
@@ -106,18 +108,21 @@ class SafetyMonitor:
             self._read_collisions()
 
     def _read_contact_forces(self) -> None:
-        d, m = self.world.data, self.world.model
+        d = self.world.data
         ncon = d.ncon
+        self.fixture_force = 0.0
         if ncon == 0 or not self._post_index:
             return
         geoms = d.contact.geom[:ncon]
+        hit = self._post_lookup[geoms] >= 0
+        rows = np.nonzero(hit[:, 0] | hit[:, 1])[0]
+        if rows.size == 0:
+            return
+        # elliptic cones: the first row of a contact's constraint block is its normal force
+        normal = np.abs(d.efc_force[d.contact.efc_address[rows]])
+        posts = np.where(hit[rows, 0], geoms[rows, 0], geoms[rows, 1])
         step_force = np.zeros_like(self._forces)
-        for c in range(ncon):
-            for gid in geoms[c]:
-                idx = self._post_index.get(int(gid))
-                if idx is not None:
-                    mujoco.mj_contactForce(m, d, c, self._force)
-                    step_force[idx] += abs(self._force[0])
+        np.add.at(step_force, self._post_lookup[posts], normal)
         self.fixture_force = float(step_force.max())
         np.maximum(self._forces, step_force, out=self._forces)
 

@@ -38,7 +38,7 @@ class MotionLimits:
     """
 
     max_speed: float = 0.25
-    transit_speed: float = 0.5
+    transit_speed: float = 0.8
     lift_height: float = 0.09
     jaw_reach: float = 0.02
     close_time: float = 0.2
@@ -138,11 +138,12 @@ class SimRobot:
     def _wait(self, seconds: float) -> None:
         self.world.run(seconds)
 
-    def pick(self, x: float, y: float, yaw: float) -> GraspResult:
+    def pick(self, x: float, y: float, yaw: float, lift: float | None = None) -> GraspResult:
         """Approach (x, y) from above, close the jaws across a cable running along ``yaw``, lift.
 
         ``yaw`` is the cable direction at the pick point (rad, table frame); the jaws close
-        perpendicular to it (paper IV-C2).
+        perpendicular to it (paper IV-C2). ``lift``: height to lift to after the grasp, m
+        (default ``limits.lift_height``).
 
         Returns a failed :class:`GraspResult` (and goes back up, jaws open) when no free cable
         point lies within ``limits.jaw_reach`` of the jaw centre, or the nearest one is clamped.
@@ -151,9 +152,10 @@ class SimRobot:
             return GraspResult(False, f"{self.name}: non-finite pick target ({x}, {y}, {yaw})")
         if self.holding:
             return GraspResult(False, f"{self.name}: already holding the cable")
-        lift = self.limits.lift_height
+        approach = self.limits.lift_height
+        lift = self.limits.lift_height if lift is None else float(lift)
         self._set_pose(self.position, yaw)
-        self.move([[x, y, lift], [x, y, self.grasp_height]])
+        self.move([[x, y, approach], [x, y, self.grasp_height]])
         verts = self.world.cable_vertices()
         dist = np.linalg.norm(verts[:, :2] - np.array([x, y]), axis=1)
         nearest = int(np.argmin(dist))
@@ -164,7 +166,7 @@ class SimRobot:
                 if not reach_ok
                 else "the nearest cable point is clamped"
             )
-            self.move([[x, y, lift]])
+            self.move([[x, y, approach]])
             return GraspResult(False, f"{self.name}: grasp failed: {why}")
         second = nearest + 1 if nearest + 1 < len(verts) and (
             nearest == 2 or dist[nearest + 1] <= dist[nearest - 1]
@@ -206,14 +208,17 @@ class SimRobot:
                 m.eq_data[self._eq[i], 0:3] = (1 - s) * offsets[i] + s * final[i]
             w.step(1)
 
-    def place(self, x: float, y: float) -> None:
-        """Carry the cable at lift height to above (x, y), then lower it onto the table."""
+    def place(self, x: float, y: float, lift: float | None = None) -> None:
+        """Carry the cable at lift height to above (x, y), then lower it onto the table.
+
+        ``lift``: carrying height, m (default: the height the pick lifted to).
+        """
         if not (math.isfinite(x) and math.isfinite(y)):
             raise PrimitiveError(f"{self.name}: non-finite place target ({x}, {y})")
-        lift = self.limits.lift_height
         here = self.position
+        lift = max(float(here[2]), self.grasp_height) if lift is None else float(lift)
         path = []
-        if here[2] < lift - 1e-3:
+        if abs(here[2] - lift) > 1e-3:
             path.append([here[0], here[1], lift])
         path += [[x, y, lift], [x, y, self.grasp_height]]
         self.safety_stopped = False

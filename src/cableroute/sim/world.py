@@ -53,11 +53,13 @@ class CableWorld:
         scenario: the (already perturbed) scenario of this trial.
         timestep: physics time step, s.
         settle_time: simulated seconds to let the initial cable settle.
+        distractors: visual clutter objects (:class:`cableroute.sim.mjcf.Distractor`).
     """
 
-    def __init__(self, scenario: Scenario, *, timestep: float = 0.002, settle_time: float = 0.6):
+    def __init__(self, scenario: Scenario, *, timestep: float = 0.002, settle_time: float = 0.6,
+                 distractors=()):
         self.scenario = scenario
-        self.xml = build_scene_xml(scenario, timestep=timestep)
+        self.xml = build_scene_xml(scenario, timestep=timestep, distractors=distractors)
         try:
             self.model = mujoco.MjModel.from_xml_string(self.xml)
         except ValueError as exc:  # MuJoCo reports XML/compile problems as ValueError
@@ -69,6 +71,8 @@ class CableWorld:
         self._vert_adr = int(m.flex_vertadr[self._flex_id])
         self._n_vert = int(m.flex_vertnum[self._flex_id])
         self._vertex_body = [m.body(f"{CABLE}_{i}").id if i >= 2 else -1 for i in range(self._n_vert)]
+        dofs = [int(m.body_dofadr[b]) for b in self._vertex_body[2:]]
+        self._vertex_dofs = np.array(dofs)[:, None] + np.arange(3)[None, :]
         self._post_geoms = np.array([m.geom(f"post:{p.name}").id for p in self.fixture_points], dtype=int)
         self._table_geom = m.geom("table").id
         self._mocap = {g: int(m.body_mocapid[m.body(g).id]) for g in GRIPPER_NAMES}
@@ -185,10 +189,8 @@ class CableWorld:
     def cable_vertex_speeds(self) -> NDArray[np.float64]:
         """(V,) speed of each unpinned vertex, m/s (0 for the clamped ones)."""
         out = np.zeros(self._n_vert)
-        for i in range(2, self._n_vert):
-            bid = self._vertex_body[i]
-            dof = int(self.model.body_dofadr[bid])
-            out[i] = np.linalg.norm(self.data.qvel[dof : dof + 3])
+        vel = self.data.qvel[self._vertex_dofs]  # (V-2, 3)
+        out[2:] = np.sqrt((vel * vel).sum(axis=1))
         return out
 
     def cable_nodes(self, n: int = 50) -> NDArray[np.float64]:

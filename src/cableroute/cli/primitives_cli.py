@@ -1,0 +1,109 @@
+"""Demonstrations and training of the learned primitives (``cableroute annotate``,
+``cableroute train primitives``).
+
+Examples::
+
+    cableroute annotate --out data/prim --seeds 0:300 --workers 2
+    cableroute annotate --out data/prim --seeds 0:300 --ray-address auto     # on a Ray cluster
+    cableroute train primitives data/prim --model heatmap --epochs 40 --out runs/heatmap
+    cableroute train primitives data/prim --model both --epochs 40 --out runs/prim --install
+
+``annotate`` is resumable: seeds whose ``seed-<n>.json`` is in the folder are skipped.
+``train primitives`` resumes from ``<out>/<model>/checkpoint.pt``; ``--install`` copies the
+final ``<model>.pt`` / ``<model>.json`` into the package's ``cableroute/weights/``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import sys
+import time
+from pathlib import Path
+
+from cableroute.errors import CableRouteError
+
+ANNOTATE_HELP = "generate demonstrations for the learned primitives by trial in simulation"
+TRAIN_HELP = "train the heatmap / regression primitive networks"
+
+
+def _seed_range(text: str) -> range:
+    try:
+        if ":" in text:
+            a, b = text.split(":", 1)
+            return range(int(a), int(b))
+        return range(int(text))
+    except ValueError:
+        raise CableRouteError(f"--seeds must be N or START:END, got {text!r}") from None
+
+
+def add_annotate_arguments(p: argparse.ArgumentParser) -> None:
+    """Options of ``cableroute annotate``."""
+    p.add_argument("--out", required=True, help="dataset folder (created; resumed if it exists)")
+    p.add_argument("--seeds", default="0:100", help="annotator seeds: N (0..N-1) or START:END")
+    p.add_argument("--workers", type=int, default=2, help="local worker processes (default 2)")
+    p.add_argument("--ray-address", default=None, help="run on a Ray cluster (auto, host:port, or local)")
+    p.add_argument("--n-stretch", type=int, default=4, help="stretch candidates per demonstration")
+    p.add_argument("--n-route", type=int, default=4, help="cross/insert candidates per demonstration")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def run_annotate(args: argparse.Namespace) -> int:
+    """Run ``cableroute annotate``."""
+    from cableroute.primitives.learned.annotator import AnnotatorConfig, generate_dataset
+
+    if args.n_stretch < 1 or args.n_route < 1 or args.workers < 1:
+        raise CableRouteError("--n-stretch, --n-route and --workers must be >= 1")
+    cfg = AnnotatorConfig(n_stretch=args.n_stretch, n_route=args.n_route)
+    t0 = time.perf_counter()
+    res = generate_dataset(
+        args.out, _seed_range(args.seeds), config=cfg, workers=args.workers,
+        ray_address=args.ray_address, progress=not args.no_progress,
+    )
+    files = sum(len(r["files"]) for r in res)
+    errors = sum(bool(r["error"]) for r in res)
+    print(f"annotated {len(res)} seeds ({files} demonstrations, {errors} errors) in "
+          f"{time.perf_counter() - t0:.0f} s -> {args.out}")
+    return 0
+
+
+def add_train_arguments(p: argparse.ArgumentParser) -> None:
+    """Options of ``cableroute train primitives``."""
+    p.add_argument("data", help="dataset folder written by `cableroute annotate`")
+    p.add_argument("--model", choices=("heatmap", "regression", "both"), default="both")
+    p.add_argument("--out", default="runs/primitives", help="output folder (one sub-folder per model)")
+    p.add_argument("--epochs", type=int, default=40)
+    p.add_argument("--batch-size", type=int, default=32)
+    p.add_argument("--lr", type=float, default=2e-3)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--threads", type=int, default=2, help="torch CPU threads")
+    p.add_argument("--no-resume", action="store_true", help="ignore an existing checkpoint")
+    p.add_argument("--install", action="store_true", help="copy the final weights into cableroute/weights/")
+    p.add_argument("--no-progress", action="store_true")
+
+
+def run_train(args: argparse.Namespace) -> int:
+    """Run ``cableroute train primitives``."""
+    from importlib import resources
+
+    from cableroute.primitives.learned.train import train_primitives
+
+    models = ("heatmap", "regression") if args.model == "both" else (args.model,)
+    command = "cableroute train primitives " + " ".join(sys.argv[3:]) if len(sys.argv) > 3 else None
+    for m in models:
+        out = Path(args.out) / m
+        desc = train_primitives(
+            args.data, out, model=m, epochs=args.epochs, batch_size=args.batch_size, lr=args.lr,
+            seed=args.seed, resume=not args.no_resume, progress=not args.no_progress,
+            threads=args.threads, command=command,
+        )
+        err = desc["val_errors_cm"].get("all", {})
+        print(f"{m}: val pick {err.get('pick_mean', float('nan'))} cm, place "
+              f"{err.get('place_mean', float('nan'))} cm ({desc['wall_time_s']} s) -> {out}")
+        if args.install:
+            dest = Path(str(resources.files("cableroute") / "weights"))
+            dest.mkdir(parents=True, exist_ok=True)
+            for suffix in (".pt", ".json"):
+                shutil.copy2(out / f"{m}{suffix}", dest / f"{m}{suffix}")
+            print(f"installed {m} weights into {dest}")
+    return 0

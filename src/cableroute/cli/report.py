@@ -1,0 +1,44 @@
+"""Write a Markdown + HTML report of an evaluation: tables next to the paper's, plots, videos.
+
+Videos (one per policy and outcome seen: a success and each failure mode) are made by
+re-running those trials from their seeds; ``--no-videos`` skips them.
+
+Examples::
+
+    cableroute report out/eval-table1 --out out/report-table1
+    cableroute report out/eval-random/results.jsonl --out out/report-random --no-videos
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+HELP = "write report.md / report.html (tables, plots, example videos) from a results file"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("results", help="results.jsonl, or the evaluation directory holding it")
+    p.add_argument("--out", default=None, help="report directory (default: <results dir>/report)")
+    p.add_argument("--no-videos", action="store_true", help="skip the example videos (no re-runs)")
+    p.add_argument("--title", default="cableroute evaluation report", help="report title")
+
+
+def run(args: argparse.Namespace) -> int:
+    from cableroute.evaluation.report import make_report
+    from cableroute.evaluation.results import results_path
+
+    src = results_path(args.results)
+    out = Path(args.out) if args.out else src.parent / "report"
+    files = make_report(src, out, videos=not args.no_videos, title=args.title)
+    print(f"report: {files.markdown}", file=sys.stderr)
+    print(f"        {files.html}", file=sys.stderr)
+    for p in files.plots:
+        print(f"plot:   {p}", file=sys.stderr)
+    for v in files.videos:
+        print(
+            f"video:  {v.path or '-'} ({v.policy}, {v.outcome}){' - ' + v.note if v.note else ''}",
+            file=sys.stderr,
+        )
+    return 0

@@ -1,0 +1,342 @@
+"""Evaluation orchestration: trials -> backend -> streamed, resumable results.
+
+:func:`run_evaluation` runs a list of :class:`~cableroute.evaluation.trials.TrialSpec` on a
+backend, appends each finished trial to ``DIR/results.jsonl`` at once (flush + fsync), keeps
+``DIR/eval_info.json`` up to date, shows a progress bar (trials done, success so far, ETA) and
+reports the throughput in episodes per minute. Run it again on the same directory and it skips
+the trials already there: an interrupted evaluation loses no finished trial and repeats none.
+
+Policies that cannot be built here (learned weights missing) are reported in one line each and
+their trials are **skipped, not recorded**: a later run, once the weights exist, adds them to
+the same results file. Trials the harness could not run (an unexpected exception) are recorded
+with ``status: "error"`` and run again on the next resume.
+"""
+
+from __future__ import annotations
+
+import sys
+import tempfile
+import time
+from collections import Counter
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any
+
+from cableroute.errors import CableRouteError
+from cableroute.evaluation.backends import EpisodeFn, make_backend
+from cableroute.evaluation.results import (
+    ResultsWriter,
+    info_path,
+    new_info,
+    read_info,
+    read_results,
+    results_path,
+    write_info,
+)
+from cableroute.evaluation.trials import PROTOCOLS, TrialSpec, grid, resolve_scenario
+
+
+@dataclass(frozen=True)
+class EvalSummary:
+    """What one call of :func:`run_evaluation` did.
+
+    Attributes:
+        results: the results file.
+        info: the ``eval_info.json`` file.
+        n_trials: trials asked for (including those of unavailable policies).
+        n_already: trials found finished in the results file (not run again).
+        n_run: trials run by this call.
+        n_success: successes among the trials run by this call.
+        n_errors: trials of this call the harness could not run (``status: "error"``).
+        skipped: unavailable policy -> reason; their trials were not run.
+        n_skipped: trials not run because their policy is unavailable.
+        elapsed: wall time of the run, s (backend start-up included).
+        episodes_per_minute: ``n_run / elapsed * 60`` (0 when nothing ran).
+        backend: backend name.
+        workers: worker processes used.
+        interrupted: the run was stopped before the end (Ctrl-C).
+    """
+
+    results: Path
+    info: Path
+    n_trials: int
+    n_already: int
+    n_run: int
+    n_success: int
+    n_errors: int
+    skipped: dict[str, str] = field(default_factory=dict)
+    n_skipped: int = 0
+    elapsed: float = 0.0
+    episodes_per_minute: float = 0.0
+    backend: str = "local"
+    workers: int = 1
+    interrupted: bool = False
+
+
+def policy_problems(names: Sequence[str]) -> dict[str, str]:
+    """Policies of ``names`` that cannot be built here, with the reason (one line each)."""
+    from cableroute.primitives.registry import get_policy
+
+    out = {}
+    for name in dict.fromkeys(names):
+        try:
+            get_policy(name)
+        except CableRouteError as exc:
+            out[name] = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+    return out
+
+
+def check_scenarios(specs: Sequence[TrialSpec]) -> None:
+    """Load every named (not generated) scenario once, so a typo fails before any trial runs.
+
+    Raises:
+        ScenarioError: unknown or malformed scenario.
+    """
+    seen: set[tuple[str, str | None]] = set()
+    for spec in specs:
+        key = (spec.scenario, spec.cable)
+        if spec.generated or key in seen:
+            continue
+        seen.add(key)
+        resolve_scenario(spec)
+
+
+def _progress(total: int, desc: str, enabled: bool, stream: IO[str]):
+    if not enabled:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(
+        total=total, desc=desc, unit="trial", file=stream, dynamic_ncols=True, smoothing=0.1
+    )
+
+
+def run_evaluation(
+    specs: Sequence[TrialSpec],
+    out: str | Path,
+    *,
+    suite: str = "custom",
+    config: dict[str, Any] | None = None,
+    backend: str = "local",
+    workers: int | None = None,
+    ray_address: str | None = None,
+    episode_fn: EpisodeFn | None = None,
+    check_policies: bool = True,
+    progress: bool = True,
+    stream: IO[str] | None = None,
+) -> EvalSummary:
+    """Run (or resume) an evaluation into ``out``.
+
+    Args:
+        specs: the trials.
+        out: results directory (``DIR/results.jsonl``) or results file path.
+        suite: suite name, recorded in ``eval_info.json``.
+        config: the options that built ``specs``, recorded in ``eval_info.json``.
+        backend: ``local`` (process pool), ``inline`` or ``ray``.
+        workers: worker processes (default: number of cores; Ray: CPUs of a local instance).
+        ray_address: Ray cluster address (``ray`` backend).
+        episode_fn: replaces the simulated episode (tests); must be picklable for ``local``/``ray``.
+        check_policies: skip the trials of policies that cannot be built here.
+        progress: show a tqdm progress bar.
+        stream: where messages and the progress bar go (default stderr).
+
+    Returns:
+        The summary of this run.
+
+    Raises:
+        CableRouteError: bad options, an unknown scenario, or Ray missing.
+    """
+    stream = stream or sys.stderr
+    t_start = time.time()
+    results = results_path(out)
+    specs = list(specs)
+    n_trials = len(specs)
+
+    skipped: dict[str, str] = {}
+    n_skipped = 0
+    if check_policies:
+        skipped = policy_problems([s.policy for s in specs])
+        for name, why in skipped.items():
+            n = sum(s.policy == name for s in specs)
+            print(
+                f"policy {name!r} is not available ({why}): skipping its {n} trials; "
+                "run again once it is to add them",
+                file=stream,
+            )
+            n_skipped += n
+        specs = [s for s in specs if s.policy not in skipped]
+    if episode_fn is None:
+        check_scenarios(specs)
+
+    found = read_results(results)
+    if found.truncated:
+        print(f"{results}: ignoring an incomplete last line (interrupted run)", file=stream)
+    if found.bad_lines:
+        print(
+            f"{results}: ignoring {len(found.bad_lines)} unreadable line(s): {found.bad_lines[:5]}",
+            file=stream,
+        )
+    done = found.done_ids
+    todo = [s for s in specs if s.id not in done]
+    n_already = len(specs) - len(todo)
+    if n_already:
+        print(
+            f"resuming {results}: {n_already} of {len(specs)} trials already finished, {len(todo)} to run",
+            file=stream,
+        )
+
+    info_file = info_path(results)
+    info = read_info(results) or new_info(
+        suite=suite,
+        protocol=PROTOCOLS.get(suite, PROTOCOLS["custom"]),
+        seeds=[s.seed for s in specs],
+        config=config or {},
+        n_trials=n_trials,
+    )
+    info["seeds"] = sorted(set(info.get("seeds", [])) | {s.seed for s in specs})
+    run_entry: dict[str, Any] = {
+        "started": t_start,
+        "suite": suite,
+        "config": config or {},
+        "backend": backend,
+        "n_trials": n_trials,
+        "n_already": n_already,
+        "skipped_policies": skipped,
+    }
+    if info.get("suite") != suite or info.get("config") != (config or {}):
+        run_entry["note"] = "this run's suite/config differ from the first run's"
+    info.setdefault("runs", []).append(run_entry)
+    write_info(info_file, info)
+
+    be = make_backend(backend, workers=workers, ray_address=ray_address)
+    n_run = n_success = n_errors = 0
+    outcomes: Counter[str] = Counter()
+    bar = _progress(len(todo), suite, progress and bool(todo), stream)
+    interrupted = False
+    t0 = time.perf_counter()
+    try:
+        with ResultsWriter(results) as writer:
+            for row in be.run(todo, episode_fn):
+                writer.write(row)
+                n_run += 1
+                rec = row.get("record")
+                if row["status"] != "done" or rec is None:
+                    n_errors += 1
+                    outcomes["error"] += 1
+                    first = row.get("error", "").splitlines()[0] if row.get("error") else "?"
+                    msg = f"trial {row['id']} could not run: {first}"
+                    (bar.write(msg, file=stream) if bar is not None else print(msg, file=stream))
+                elif rec.get("success"):
+                    n_success += 1
+                    outcomes["success"] += 1
+                else:
+                    outcomes[rec.get("failure_mode") or "other"] += 1
+                if bar is not None:
+                    modes = " ".join(
+                        f"{k}:{v}" for k, v in sorted(outcomes.items()) if k != "success"
+                    )
+                    bar.set_postfix_str(
+                        f"success {n_success}/{n_run} {modes}".rstrip(), refresh=False
+                    )
+                    bar.update(1)
+    except KeyboardInterrupt:
+        interrupted = True
+        raise
+    finally:
+        if bar is not None:
+            bar.close()
+        elapsed = time.perf_counter() - t0
+        epm = n_run / elapsed * 60.0 if n_run and elapsed > 0 else 0.0
+        run_entry.update(
+            finished=time.time(),
+            n_run=n_run,
+            n_success=n_success,
+            n_errors=n_errors,
+            elapsed=round(elapsed, 3),
+            episodes_per_minute=round(epm, 3),
+            workers=be.workers,
+            interrupted=interrupted,
+        )
+        write_info(info_file, info)
+        if n_run:
+            print(
+                f"ran {n_run} trials in {elapsed:.1f} s on {be.workers} {be.name} worker(s): "
+                f"{epm:.2f} episodes/min; success {n_success}/{n_run}"
+                + (f", {n_errors} could not run" if n_errors else ""),
+                file=stream,
+            )
+    return EvalSummary(
+        results=results,
+        info=info_file,
+        n_trials=n_trials,
+        n_already=n_already,
+        n_run=n_run,
+        n_success=n_success,
+        n_errors=n_errors,
+        skipped=skipped,
+        n_skipped=n_skipped,
+        elapsed=elapsed,
+        episodes_per_minute=epm,
+        backend=be.name,
+        workers=be.workers,
+        interrupted=interrupted,
+    )
+
+
+THROUGHPUT_SCENARIOS = ("paper-1", "paper-2", "paper-3", "paper-4")
+
+
+def throughput_specs(policy: str = "rule", trials: int = 2, seed: int = 0) -> list[TrialSpec]:
+    """The small fixed set of :func:`measure_throughput`: paper-1..4 x ``trials`` seeds."""
+    return grid(THROUGHPUT_SCENARIOS, [policy], trials=trials, seed=seed)
+
+
+def measure_throughput(
+    worker_counts: Sequence[int] = (1, 2),
+    *,
+    specs: Sequence[TrialSpec] | None = None,
+    backend: str = "local",
+    episode_fn: EpisodeFn | None = None,
+    stream: IO[str] | None = None,
+) -> dict[int, float]:
+    """Episodes per minute of the same trials with each worker count (fresh results each time).
+
+    Returns:
+        worker count -> episodes per minute (pool start-up included).
+    """
+    stream = stream or sys.stderr
+    specs = list(specs) if specs is not None else throughput_specs()
+    out: dict[int, float] = {}
+    for w in worker_counts:
+        with tempfile.TemporaryDirectory(prefix="cableroute-throughput-") as tmp:
+            print(f"throughput: {len(specs)} episodes with {w} worker(s) ...", file=stream)
+            summary = run_evaluation(
+                specs,
+                Path(tmp),
+                suite="throughput",
+                backend=backend,
+                workers=w,
+                episode_fn=episode_fn,
+                progress=False,
+                stream=stream,
+            )
+            out[w] = summary.episodes_per_minute
+    return out
+
+
+def default_out(suite: str) -> Path:
+    """Default results directory of a suite: ``out/eval-<suite>`` under the current directory."""
+    return Path("out") / f"eval-{suite}"
+
+
+__all__ = [
+    "EvalSummary",
+    "THROUGHPUT_SCENARIOS",
+    "check_scenarios",
+    "default_out",
+    "measure_throughput",
+    "policy_problems",
+    "run_evaluation",
+    "throughput_specs",
+]

@@ -1,0 +1,331 @@
+"""Streaming evaluation results: one JSON line per finished trial, resumable.
+
+File layout of an evaluation directory::
+
+    DIR/results.jsonl    one line per finished trial (appended, flushed and fsync'ed at once)
+    DIR/eval_info.json   protocol, suite, seeds, config, package version, machine, runs
+
+A line of ``results.jsonl`` (``format_version`` :data:`RESULTS_FORMAT_VERSION`)::
+
+    {"format_version": 1, "id": "<TrialSpec.id>", "status": "done" | "error",
+     "spec": {TrialSpec.to_dict()}, "record": {EpisodeRecord.to_dict()} | null,
+     "error": "" | "<why the harness could not run the trial>",
+     "timing": {"wall_time": s, "started": unix s, "finished": unix s, "worker": "host:pid"}}
+
+``status == "done"`` means the episode ran; its outcome (success, failure mode, or an episode
+error such as an unstable simulation) is in ``record``. ``status == "error"`` means the harness
+itself could not run the trial (an unexpected exception); such trials are run again when the
+evaluation is resumed. A reader keeps the last line of each id.
+
+Resuming: :func:`read_results` tolerates a truncated last line (a run killed while writing);
+:class:`ResultsWriter` cuts such a line off before appending, so nothing finished is lost and no
+finished trial is repeated.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import sys
+import time
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+from cableroute.errors import CableRouteError
+
+RESULTS_FORMAT_VERSION = 1
+EVAL_INFO_FORMAT_VERSION = 1
+RESULTS_NAME = "results.jsonl"
+INFO_NAME = "eval_info.json"
+
+# Fields that change from run to run (timing); everything else of a row is deterministic.
+WALL_TIME_KEYS = ("wall_time",)
+
+
+@dataclass(frozen=True)
+class ReadResult:
+    """What :func:`read_results` found.
+
+    Attributes:
+        rows: the last row of every id, in file order of first appearance.
+        truncated: the file ended with an incomplete line (ignored).
+        bad_lines: 1-based numbers of other lines that were not valid JSON rows (ignored).
+    """
+
+    rows: list[dict[str, Any]] = field(default_factory=list)
+    truncated: bool = False
+    bad_lines: list[int] = field(default_factory=list)
+
+    @property
+    def done_ids(self) -> set[str]:
+        """Ids of the trials whose episode ran (``status == "done"``)."""
+        return {r["id"] for r in self.rows if r.get("status") == "done"}
+
+
+def results_path(path: str | Path) -> Path:
+    """The results file of ``path``: the file itself, or ``DIR/results.jsonl`` for a directory."""
+    p = Path(path)
+    if p.is_dir() or (not p.suffix and not p.exists()):
+        return p / RESULTS_NAME
+    return p
+
+
+def info_path(results: str | Path) -> Path:
+    """``eval_info.json`` next to a results file."""
+    return results_path(results).parent / INFO_NAME
+
+
+def read_results(path: str | Path) -> ReadResult:
+    """Read a results file (missing file: no rows).
+
+    Raises:
+        CableRouteError: the file is not a results file (a newer format version).
+    """
+    p = results_path(path)
+    if not p.exists():
+        return ReadResult()
+    data = p.read_bytes()
+    lines = data.split(b"\n")
+    truncated = False
+    if lines and lines[-1] == b"":
+        lines.pop()
+    elif lines:
+        # no newline at the end: the last line was being written when the run stopped
+        truncated = True
+        lines.pop()
+    by_id: dict[str, dict[str, Any]] = {}
+    bad: list[int] = []
+    for no, raw in enumerate(lines, start=1):
+        if not raw.strip():
+            continue
+        try:
+            row = json.loads(raw)
+        except (json.JSONDecodeError, UnicodeDecodeError):
+            bad.append(no)
+            continue
+        if not isinstance(row, dict) or "id" not in row or "spec" not in row:
+            bad.append(no)
+            continue
+        version = int(row.get("format_version", 0))
+        if version > RESULTS_FORMAT_VERSION:
+            raise CableRouteError(
+                f"{p}: line {no} has results format_version {version}; this cableroute reads "
+                f"<= {RESULTS_FORMAT_VERSION} (upgrade cableroute)"
+            )
+        by_id.pop(row["id"], None)  # the last row of an id wins, at its latest position
+        by_id[row["id"]] = row
+    return ReadResult(rows=list(by_id.values()), truncated=truncated, bad_lines=bad)
+
+
+def load_rows(path: str | Path, *, done_only: bool = True) -> list[dict[str, Any]]:
+    """Rows of a results file (by default only those whose episode ran).
+
+    Raises:
+        CableRouteError: no such file.
+    """
+    p = results_path(path)
+    if not p.exists():
+        raise CableRouteError(f"no results file at {p}")
+    rows = read_results(p).rows
+    return [r for r in rows if r.get("status") == "done"] if done_only else rows
+
+
+class ResultsWriter:
+    """Appends rows to a results file, each flushed and fsync'ed before ``write`` returns.
+
+    Opening it cuts off an incomplete last line left by an interrupted run.
+    """
+
+    def __init__(self, path: str | Path):
+        self.path = results_path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        repair_tail(self.path)
+        self._fh = open(self.path, "ab")  # noqa: SIM115 - closed by close()/__exit__
+
+    def write(self, row: dict[str, Any]) -> None:
+        """Append one row as a JSON line and make it durable."""
+        line = json.dumps(row, separators=(",", ":"), allow_nan=True).encode() + b"\n"
+        self._fh.write(line)
+        self._fh.flush()
+        os.fsync(self._fh.fileno())
+
+    def close(self) -> None:
+        """Close the file."""
+        if not self._fh.closed:
+            self._fh.close()
+
+    def __enter__(self) -> ResultsWriter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def repair_tail(path: str | Path) -> bool:
+    """Cut an incomplete last line off ``path``; True if something was cut."""
+    p = Path(path)
+    if not p.exists() or p.stat().st_size == 0:
+        return False
+    with open(p, "rb+") as fh:
+        fh.seek(0, os.SEEK_END)
+        size = fh.tell()
+        fh.seek(size - 1)
+        if fh.read(1) == b"\n":
+            return False
+        # find the last newline, scanning backwards in chunks
+        pos = size
+        keep = 0
+        while pos > 0:
+            step = min(65536, pos)
+            pos -= step
+            fh.seek(pos)
+            chunk = fh.read(step)
+            i = chunk.rfind(b"\n")
+            if i >= 0:
+                keep = pos + i + 1
+                break
+        fh.truncate(keep)
+        fh.flush()
+        os.fsync(fh.fileno())
+    return True
+
+
+def make_row(
+    spec_dict: dict[str, Any],
+    trial_id: str,
+    record: dict[str, Any] | None,
+    *,
+    error: str = "",
+    started: float,
+    finished: float,
+    wall_time: float,
+) -> dict[str, Any]:
+    """One results line."""
+    return {
+        "format_version": RESULTS_FORMAT_VERSION,
+        "id": trial_id,
+        "status": "done" if record is not None else "error",
+        "spec": spec_dict,
+        "record": record,
+        "error": error,
+        "timing": {
+            "wall_time": wall_time,
+            "started": started,
+            "finished": finished,
+            "worker": f"{platform.node()}:{os.getpid()}",
+        },
+    }
+
+
+def comparable(row: dict[str, Any]) -> dict[str, Any]:
+    """A row without the fields that differ between two runs of one trial (timing, wall times).
+
+    Two runs of the same trial on one machine give equal ``comparable`` rows.
+    """
+
+    def strip(obj: Any) -> Any:
+        if isinstance(obj, dict):
+            return {k: strip(v) for k, v in obj.items() if k not in WALL_TIME_KEYS}
+        if isinstance(obj, list):
+            return [strip(v) for v in obj]
+        return obj
+
+    out = {k: v for k, v in row.items() if k != "timing"}
+    return json.loads(json.dumps(strip(out)))
+
+
+def _version(dist: str) -> str | None:
+    try:
+        return metadata.version(dist)
+    except metadata.PackageNotFoundError:
+        return None
+
+
+def machine_info() -> dict[str, Any]:
+    """Where an evaluation ran: OS, CPU count, Python and key package versions."""
+    return {
+        "hostname": platform.node(),
+        "platform": platform.platform(),
+        "machine": platform.machine(),
+        "processor": platform.processor(),
+        "cpu_count": os.cpu_count(),
+        "python": sys.version.split()[0],
+        "packages": {d: _version(d) for d in ("mujoco", "numpy", "torch", "ray")},
+    }
+
+
+def package_version() -> str:
+    """cableroute's version."""
+    from cableroute import __version__
+
+    return __version__
+
+
+def write_info(path: str | Path, info: dict[str, Any]) -> Path:
+    """Write ``eval_info.json`` atomically (temporary file + rename)."""
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    tmp = p.with_name(p.name + ".tmp")
+    tmp.write_text(json.dumps(info, indent=1))
+    os.replace(tmp, p)
+    return p
+
+
+def read_info(path: str | Path) -> dict[str, Any] | None:
+    """``eval_info.json`` next to a results file or in a directory, or None."""
+    p = info_path(path)
+    if not p.exists():
+        return None
+    try:
+        return json.loads(p.read_text())
+    except json.JSONDecodeError:
+        return None
+
+
+def new_info(
+    *,
+    suite: str,
+    protocol: str,
+    seeds: Iterable[int],
+    config: dict[str, Any],
+    n_trials: int,
+) -> dict[str, Any]:
+    """The content of a fresh ``eval_info.json``."""
+    return {
+        "format_version": EVAL_INFO_FORMAT_VERSION,
+        "results_format_version": RESULTS_FORMAT_VERSION,
+        "protocol": protocol,
+        "suite": suite,
+        "seeds": sorted(set(int(s) for s in seeds)),
+        "config": config,
+        "n_trials": n_trials,
+        "package": {"name": "cableroute", "version": package_version()},
+        "machine": machine_info(),
+        "created": time.time(),
+        "runs": [],
+    }
+
+
+__all__ = [
+    "EVAL_INFO_FORMAT_VERSION",
+    "INFO_NAME",
+    "RESULTS_FORMAT_VERSION",
+    "RESULTS_NAME",
+    "ReadResult",
+    "ResultsWriter",
+    "comparable",
+    "info_path",
+    "load_rows",
+    "machine_info",
+    "make_row",
+    "new_info",
+    "read_info",
+    "read_results",
+    "repair_tail",
+    "results_path",
+    "write_info",
+]

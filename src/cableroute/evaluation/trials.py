@@ -1,0 +1,323 @@
+"""Trial specifications and the evaluation suites of the paper (Sec. V-C).
+
+A trial is fully defined by its :class:`TrialSpec`: the scenario (a shipped name, a scenario
+file, or ``gen:<seed>`` for a generated one), the policy, an optional cable preset that replaces
+the scenario's cable, the perception mode, open or closed loop, and the trial seed (jitter of
+the cable shape and fixtures, sensor noise). Running the same spec twice on one machine gives
+the same episode record except for its wall-time fields (MuJoCo is deterministic).
+
+Suites (:func:`build_suite`):
+
+- ``table1``: paper-1..4 x {rule, regression, heatmap} x 5 trials, ground-truth perception
+  (``perception="estimated"`` for the full pipeline), open loop: the paper's Table I.
+- ``table2``: paper-1 x the 7 cable presets x heatmap x 5 trials, estimated perception: Table II.
+- ``random``: ``n_random`` generated scenarios (2..6 fixtures, single and channel mixed) x
+  {rule, regression, heatmap}, one trial each: the random benchmark.
+- ``custom``: the grid of the given scenarios x policies x cables x perception x loop x trials.
+
+Every suite's trial seeds are ``seed, seed + 1, ...`` and the same seeds are used for every
+method, so methods are compared on the same perturbed scenarios (paired trials).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from cableroute.cables import PRESETS
+from cableroute.errors import CableRouteError, ScenarioError
+from cableroute.scenario import Scenario
+
+SUITES = ("table1", "table2", "random", "custom")
+PERCEPTION_MODES = ("ground_truth", "estimated")
+LOOP_MODES = ("open", "closed")
+PAPER_SCENARIOS = ("paper-1", "paper-2", "paper-3", "paper-4")
+PAPER_POLICIES = ("rule", "regression", "heatmap")
+GENERATED_PREFIX = "gen:"
+DEFAULT_TRIALS = 5
+DEFAULT_RANDOM = 100
+DEFAULT_RANDOM_FIXTURES = (2, 6)
+
+
+@dataclass(frozen=True)
+class TrialSpec:
+    """One evaluation trial.
+
+    Attributes:
+        scenario: shipped scenario name, path to a scenario file, or ``gen:<seed>``.
+        policy: ``rule``, ``regression`` or ``heatmap``.
+        cable: cable preset replacing the scenario's cable (its vertex count is kept), or None.
+        perception: ``ground_truth`` or ``estimated``.
+        closed_loop: re-plan after every step (False: the paper's open-loop protocol).
+        seed: trial seed (scenario jitter and sensor noise).
+        fixtures: generated scenarios only: inclusive range of the number of fixtures.
+    """
+
+    scenario: str
+    policy: str
+    cable: str | None = None
+    perception: str = "ground_truth"
+    closed_loop: bool = False
+    seed: int = 0
+    fixtures: tuple[int, int] = DEFAULT_RANDOM_FIXTURES
+
+    def __post_init__(self) -> None:
+        if self.perception not in PERCEPTION_MODES:
+            raise CableRouteError(
+                f"unknown perception mode {self.perception!r}; choose one of {', '.join(PERCEPTION_MODES)}"
+            )
+        if self.cable is not None and self.cable not in PRESETS:
+            raise CableRouteError(
+                f"unknown cable preset {self.cable!r}; known presets: {', '.join(PRESETS)}"
+            )
+
+    @property
+    def id(self) -> str:
+        """Stable, human-readable identifier: the same spec always has the same id."""
+        loop = "closed" if self.closed_loop else "open"
+        scen = self.scenario
+        if self.generated and tuple(self.fixtures) != DEFAULT_RANDOM_FIXTURES:
+            scen = f"{scen}[{self.fixtures[0]}-{self.fixtures[1]}]"
+        return f"{scen}|{self.policy}|{self.cable or '-'}|{self.perception}|{loop}|s{self.seed}"
+
+    @property
+    def generated(self) -> bool:
+        """Whether the scenario is generated from a seed."""
+        return self.scenario.startswith(GENERATED_PREFIX)
+
+    @property
+    def loop(self) -> str:
+        """``open`` or ``closed``."""
+        return "closed" if self.closed_loop else "open"
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON form."""
+        d = dataclasses.asdict(self)
+        d["fixtures"] = list(self.fixtures)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> TrialSpec:
+        """Inverse of :meth:`to_dict`."""
+        return cls(
+            scenario=str(d["scenario"]),
+            policy=str(d["policy"]),
+            cable=d.get("cable"),
+            perception=str(d.get("perception", "ground_truth")),
+            closed_loop=bool(d.get("closed_loop", False)),
+            seed=int(d.get("seed", 0)),
+            fixtures=tuple(int(v) for v in d.get("fixtures", DEFAULT_RANDOM_FIXTURES)),  # type: ignore[arg-type]
+        )
+
+
+def generated_name(seed: int) -> str:
+    """Scenario string of the generated scenario with ``seed``."""
+    return f"{GENERATED_PREFIX}{int(seed)}"
+
+
+def resolve_scenario(spec: TrialSpec) -> Scenario:
+    """The base scenario of a trial (before the trial's jitter), with its cable override applied.
+
+    Raises:
+        ScenarioError: unknown scenario, malformed file, or bad generated-scenario string.
+    """
+    if spec.generated:
+        from cableroute.scenario_gen import generate_scenario
+
+        text = spec.scenario[len(GENERATED_PREFIX) :]
+        try:
+            gen_seed = int(text)
+        except ValueError:
+            raise ScenarioError(
+                f"bad generated scenario {spec.scenario!r}: expected gen:<integer seed>"
+            ) from None
+        scenario = generate_scenario(gen_seed, n_fixtures=tuple(spec.fixtures))
+    else:
+        from cableroute.scenario import load_scenario
+
+        scenario = load_scenario(spec.scenario)
+    if spec.cable is not None:
+        cable = dataclasses.replace(PRESETS[spec.cable], vertices=scenario.cable.vertices)
+        scenario = dataclasses.replace(scenario, cable=cable)
+    return scenario
+
+
+def grid(
+    scenarios: Sequence[str],
+    policies: Sequence[str],
+    *,
+    cables: Sequence[str | None] = (None,),
+    perception: Sequence[str] = ("ground_truth",),
+    loops: Sequence[str] = ("open",),
+    trials: int = DEFAULT_TRIALS,
+    seed: int = 0,
+    fixtures: tuple[int, int] = DEFAULT_RANDOM_FIXTURES,
+) -> list[TrialSpec]:
+    """Every combination of the arguments, ``trials`` seeds ``seed .. seed + trials - 1`` each.
+
+    The order is scenario, cable, perception, loop, seed, then policy (innermost), so that an
+    interrupted run has compared the policies on the same trials.
+    """
+    if trials < 1:
+        raise CableRouteError(f"--trials must be >= 1, got {trials}")
+    for loop in loops:
+        if loop not in LOOP_MODES:
+            raise CableRouteError(f"unknown loop mode {loop!r}; choose open, closed or both")
+    if not scenarios or not policies:
+        raise CableRouteError("an evaluation needs at least one scenario and one policy")
+    out = [
+        TrialSpec(
+            scenario=s,
+            policy=p,
+            cable=c,
+            perception=m,
+            closed_loop=(lp == "closed"),
+            seed=seed + t,
+            fixtures=fixtures,
+        )
+        for s, c, m, lp, t, p in itertools.product(
+            scenarios, cables, perception, loops, range(trials), policies
+        )
+    ]
+    return dedupe(out)
+
+
+def dedupe(specs: Sequence[TrialSpec]) -> list[TrialSpec]:
+    """``specs`` without repeated ids, first occurrence kept."""
+    seen: set[str] = set()
+    out = []
+    for s in specs:
+        if s.id not in seen:
+            seen.add(s.id)
+            out.append(s)
+    return out
+
+
+def build_suite(
+    suite: str,
+    *,
+    scenarios: Sequence[str] | None = None,
+    policies: Sequence[str] | None = None,
+    cables: Sequence[str | None] | None = None,
+    perception: Sequence[str] | None = None,
+    loops: Sequence[str] = ("open",),
+    trials: int | None = None,
+    seed: int = 0,
+    n_random: int = DEFAULT_RANDOM,
+    fixtures: tuple[int, int] = DEFAULT_RANDOM_FIXTURES,
+) -> list[TrialSpec]:
+    """The trials of a named suite; any argument given overrides that suite's default.
+
+    Args:
+        suite: ``table1``, ``table2``, ``random`` or ``custom``.
+        scenarios: scenario names (``random``: ignored, generated from ``seed``).
+        policies: policy names.
+        cables: cable presets (None in the list: the scenario's own cable).
+        perception: perception modes.
+        loops: ``open`` and/or ``closed``.
+        trials: trials (seeds) per configuration (``random``: one per generated scenario).
+        seed: first trial seed (``random``: first generator seed too).
+        n_random: ``random``: number of generated scenarios.
+        fixtures: ``random``: inclusive range of the number of fixtures.
+
+    Raises:
+        CableRouteError: unknown suite, empty grid, or a bad option.
+    """
+    if suite == "table1":
+        return grid(
+            scenarios or PAPER_SCENARIOS,
+            policies or PAPER_POLICIES,
+            cables=cables or (None,),
+            perception=perception or ("ground_truth",),
+            loops=loops,
+            trials=trials or DEFAULT_TRIALS,
+            seed=seed,
+        )
+    if suite == "table2":
+        return grid(
+            scenarios or ("paper-1",),
+            policies or ("heatmap",),
+            cables=cables or tuple(PRESETS),
+            perception=perception or ("estimated",),
+            loops=loops,
+            trials=trials or DEFAULT_TRIALS,
+            seed=seed,
+        )
+    if suite == "random":
+        if n_random < 1:
+            raise CableRouteError(f"--count must be >= 1, got {n_random}")
+        lo, hi = fixtures
+        if not 1 <= lo <= hi:
+            raise CableRouteError(f"--fixtures must be LO-HI with 1 <= LO <= HI, got {lo}-{hi}")
+        out: list[TrialSpec] = []
+        reps = trials or 1
+        for i in range(n_random):
+            for spec in grid(
+                [generated_name(seed + i)],
+                policies or PAPER_POLICIES,
+                cables=cables or (None,),
+                perception=perception or ("ground_truth",),
+                loops=loops,
+                trials=reps,
+                seed=seed + i * reps,
+                fixtures=(lo, hi),
+            ):
+                out.append(spec)
+        return dedupe(out)
+    if suite == "custom":
+        if not scenarios:
+            raise CableRouteError(
+                "the custom suite needs --scenarios (comma-separated names or files)"
+            )
+        return grid(
+            scenarios,
+            policies or ("rule",),
+            cables=cables or (None,),
+            perception=perception or ("ground_truth",),
+            loops=loops,
+            trials=trials or DEFAULT_TRIALS,
+            seed=seed,
+        )
+    raise CableRouteError(f"unknown suite {suite!r}; choose one of {', '.join(SUITES)}")
+
+
+PROTOCOLS = {
+    "table1": (
+        "Paper Table I: scenarios paper-1..4 (three single/channel fixtures each), the red rope, "
+        "rule-based / regression / heatmap primitives, 5 seeded trials each, open-loop execution of "
+        "the initial plan; a trial succeeds if the final ground-truth spatial state equals the goal "
+        "and no step over-stretched the cable. Failure mode of a trial: that of its first failed step."
+    ),
+    "table2": (
+        "Paper Table II: scenario paper-1 with the 7 cable presets, heatmap primitives, estimated "
+        "cable state (RGB-D -> segmentation -> Reeb graph -> CPD), 5 seeded trials each, open loop; "
+        "failure mode D: the estimated spatial state differs from the ground truth."
+    ),
+    "random": (
+        "Random benchmark: generated scenarios (2..6 fixtures, single and channel mixed, goal "
+        "reachable by construction), one seeded trial each per method; success rate with a 95% "
+        "Wilson confidence interval."
+    ),
+    "custom": "Custom grid of scenarios x policies x cables x perception x loop x seeds.",
+}
+
+
+__all__ = [
+    "DEFAULT_RANDOM",
+    "DEFAULT_TRIALS",
+    "LOOP_MODES",
+    "PAPER_POLICIES",
+    "PAPER_SCENARIOS",
+    "PERCEPTION_MODES",
+    "PROTOCOLS",
+    "SUITES",
+    "TrialSpec",
+    "build_suite",
+    "dedupe",
+    "generated_name",
+    "grid",
+    "resolve_scenario",
+]

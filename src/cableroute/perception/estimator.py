@@ -1,0 +1,204 @@
+"""The cable state estimator: RGB-D frames -> mask -> point cloud -> nodes -> spatial state.
+
+``CableStateEstimator`` is fed :class:`~cableroute.interfaces.RGBDFrame` objects from any camera
+(the simulator's or a real RealSense) and returns an :class:`Estimate`: N=50 nodes in the table
+frame, the spatial state with respect to the known fixtures, and a confidence. The segmenter is
+the shipped U-Net (or any object with ``predict(rgb) -> mask``; the colour filter is the
+baseline); tracking is Reeb-graph initialisation followed by CPD (:mod:`.tracker`).
+
+``CameraStateSource`` wraps it as the executor's :class:`~cableroute.execution.StateSource`, so
+``--perception estimated`` runs the whole pipeline on rendered images.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from cableroute.errors import PerceptionError
+from cableroute.perception.pointcloud import depth_to_points, table_points_filter, voxel_downsample
+from cableroute.perception.tracker import CableTracker
+
+MIN_MASK_PIXELS = 30
+"""Fewer cable pixels than this: nothing to estimate from (low-confidence result)."""
+
+
+class MaskPredictor(Protocol):
+    """Anything that segments the cable: the U-Net ``Segmenter`` or ``ColorFilterSegmenter``."""
+
+    def predict(self, rgb: NDArray[np.uint8]) -> NDArray[np.bool_]: ...
+
+
+def default_segmenter() -> tuple[MaskPredictor, str]:
+    """The shipped U-Net if its weights are installed, else the red colour filter (and why)."""
+    from cableroute.perception.segmenter import ColorFilterSegmenter, Segmenter
+
+    try:
+        return Segmenter.default(), "unet"
+    except PerceptionError as exc:
+        return ColorFilterSegmenter(), f"color-filter (no U-Net: {exc})"
+
+
+@dataclass(frozen=True, eq=False)
+class Estimate:
+    """One estimate of the cable state.
+
+    Attributes:
+        nodes: (N, 3) nodes from the fixed end, table frame, m (previous estimate if lost).
+        confidence: in [0, 1].
+        signs: (K,) spatial state of the nodes w.r.t. the fixtures (None without fixtures).
+        lost: the tracker could not find the cable in this frame.
+        reinitialised: the nodes come from a fresh Reeb-graph initialisation.
+        mask_pixels: cable pixels the segmenter found.
+        n_points: points in the cable point cloud after down-sampling.
+        message: one line on what happened.
+    """
+
+    nodes: NDArray[np.float64]
+    confidence: float
+    signs: NDArray[np.int8] | None
+    lost: bool
+    reinitialised: bool
+    mask_pixels: int
+    n_points: int
+    message: str
+
+
+class CableStateEstimator:
+    """Estimates the cable's nodes and spatial state from RGB-D frames.
+
+    Args:
+        fixed_end: (x, y) or (x, y, z) of the clamped end, table frame, m.
+        cable_length: known cable length, m.
+        cable_radius: cable radius, m (sets the centre-line height and confidence flags).
+        fixtures: (K, 2) fixture points, table frame, m (for the spatial state), or None.
+        segmenter: mask predictor (default: the shipped U-Net, else the colour filter).
+        n_nodes: N.
+        voxel: down-sampling voxel of the point cloud, m.
+        max_height: points higher than this above the table are dropped (lifted cable is kept
+            up to this), m.
+    """
+
+    def __init__(
+        self,
+        fixed_end: Sequence[float],
+        cable_length: float,
+        *,
+        cable_radius: float = 0.006,
+        fixtures: NDArray[np.floating] | None = None,
+        segmenter: MaskPredictor | None = None,
+        n_nodes: int = 50,
+        voxel: float = 0.004,
+        max_height: float = 0.2,
+    ):
+        fe = np.asarray(fixed_end, dtype=float).reshape(-1)
+        if fe.shape == (2,):
+            fe = np.array([fe[0], fe[1], cable_radius])
+        self.segmenter, self.segmenter_name = (segmenter, type(segmenter).__name__) if segmenter else default_segmenter()
+        self.fixtures = None if fixtures is None else np.asarray(fixtures, dtype=float).reshape(-1, 2)
+        self.cable_radius = cable_radius
+        self.voxel = voxel
+        self.max_height = max_height
+        self.tracker = CableTracker(fixed_end=fe, cable_length=cable_length, n_nodes=n_nodes)
+
+    def reset(self) -> None:
+        """Forget the tracked cable (next frame re-initialises)."""
+        self.tracker.reset()
+
+    def points_from_frame(self, frame) -> tuple[NDArray[np.float64], int]:
+        """Cable point cloud (M, 3) of a frame (table frame) and the mask's pixel count."""
+        rgb = np.asarray(frame.rgb)
+        depth = np.asarray(frame.depth)
+        if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
+            raise PerceptionError(f"rgb must be an (H, W, 3) uint8 image, got {rgb.dtype} {rgb.shape}")
+        if depth.shape != rgb.shape[:2]:
+            raise PerceptionError(f"depth shape {depth.shape} does not match rgb {rgb.shape[:2]}")
+        mask = np.asarray(self.segmenter.predict(rgb), dtype=bool)
+        pixels = int(mask.sum())
+        if pixels < MIN_MASK_PIXELS:
+            return np.zeros((0, 3)), pixels
+        pts = depth_to_points(depth.astype(np.float32), mask, frame.intrinsics, frame.pose)
+        pts = table_points_filter(pts, -0.01, self.max_height)
+        if len(pts) == 0:
+            return pts, pixels
+        return voxel_downsample(pts, self.voxel), pixels
+
+    def update(self, frame, *, anchors: dict[int, Sequence[float]] | None = None) -> Estimate:
+        """Estimate from one frame; ``anchors`` = {node index: (3,) known position} (grippers).
+
+        Empty masks, NaN depth and a cable out of view give a low-confidence (``lost``) estimate
+        that keeps the tracker's previous state; malformed inputs raise ``PerceptionError``.
+        """
+        pts, pixels = self.points_from_frame(frame)
+        result = self.tracker.update(pts, anchors=anchors)
+        nodes = result.nodes
+        signs = None
+        if self.fixtures is not None and np.all(np.isfinite(nodes)):
+            from cableroute.spatial import spatial_state
+
+            signs = spatial_state(nodes, self.fixtures, cable_radius=self.cable_radius).signs
+        message = result.message
+        if pixels < MIN_MASK_PIXELS:
+            message = f"no cable in view ({pixels} mask pixels); {message}"
+        return Estimate(
+            nodes=nodes,
+            confidence=float(result.confidence),
+            signs=signs,
+            lost=bool(result.lost),
+            reinitialised=bool(result.reinitialised),
+            mask_pixels=pixels,
+            n_points=int(len(pts)),
+            message=message,
+        )
+
+
+class CameraStateSource:
+    """Executor state source that estimates the cable from a camera.
+
+    Args:
+        camera: anything with ``capture() -> RGBDFrame``.
+        fixed_end, cable_length, cable_radius: the known cable facts.
+        robots: optional robots; a holding robot anchors the nearest node at its grasp point.
+        estimator: a prepared estimator (default: built from the arguments).
+    """
+
+    name = "estimated"
+
+    def __init__(self, camera, *, fixed_end: Sequence[float], cable_length: float,
+                 cable_radius: float = 0.006, robots: Sequence[Any] = (),
+                 estimator: CableStateEstimator | None = None):
+        self.camera = camera
+        self.robots = tuple(robots)
+        self.estimator = estimator or CableStateEstimator(fixed_end, cable_length, cable_radius=cable_radius)
+        self.cable_radius = cable_radius
+        self.last: Estimate | None = None
+
+    def _anchors(self) -> dict[int, NDArray[np.float64]] | None:
+        prev = self.estimator.tracker.nodes
+        if prev is None:
+            return None
+        anchors = {}
+        for robot in self.robots:
+            if getattr(robot, "holding", False):
+                pos = np.asarray(robot.position, dtype=float).copy()
+                k = int(np.argmin(np.linalg.norm(prev[:, :2] - pos[:2], axis=1)))
+                pos[2] = max(pos[2], self.cable_radius)
+                anchors[k] = pos
+        return anchors or None
+
+    def observe(self):
+        """Capture a frame and estimate (an ``Observation`` for the executor)."""
+        from cableroute.execution import Observation
+
+        est = self.estimator.update(self.camera.capture(), anchors=self._anchors())
+        self.last = est
+        if not np.all(np.isfinite(est.nodes)):
+            raise PerceptionError(f"the cable state could not be estimated: {est.message}")
+        info = {"lost": est.lost, "reinitialised": est.reinitialised, "mask_pixels": est.mask_pixels,
+                "n_points": est.n_points, "message": est.message,
+                "segmenter": self.estimator.segmenter_name}
+        return Observation(nodes=est.nodes, confidence=est.confidence, info=info)

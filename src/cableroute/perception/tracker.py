@@ -1,0 +1,338 @@
+"""Cable tracker: Reeb-graph initialisation, then CPD from frame to frame (paper Sec. IV-A2/3).
+
+Each :meth:`CableTracker.update`:
+
+1. Too few points (empty mask, full occlusion): a zero-confidence result; the state is kept.
+2. First frame, or after a loss: :func:`~cableroute.perception.reeb.initialize_chain`.
+3. Otherwise non-rigid CPD from the previous nodes (warm-started ``sigma2``, the first node
+   pinned to the fixed end, optional anchors for grasped nodes), then the paper's remedy:
+   re-sample to equal spacing.
+4. A quality check of the new chain: fraction of the points within ``inlier_dist`` of the chain
+   (``explained``), their mean distance (``residual``), chain length against the known cable
+   length, first node near the fixed end, and the mean node motion since the last frame (a
+   larger jump breaks CPD's small-motion assumption). If CPD fails it, the chain is
+   re-initialised from the Reeb graph (``reinitialised=True``); if that fails too, the previous
+   nodes are kept and the result says ``lost=True`` with a low confidence, and the next frame
+   tries the Reeb graph first, then CPD from the last good nodes.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from cableroute.errors import PerceptionError
+from cableroute.geometry import polyline_lengths
+from cableroute.perception.cpd import cpd_register, equalize_spacing, warm_sigma2
+from cableroute.perception.pointcloud import distances_to_chain
+from cableroute.perception.reeb import initialize_chain
+
+
+@dataclass(frozen=True, eq=False)
+class TrackResult:
+    """Outcome of one :meth:`CableTracker.update`.
+
+    Attributes:
+        nodes: (N, 3) chain from the fixed end, table frame, m (the previous nodes when ``lost``;
+            all NaN when nothing was ever tracked).
+        confidence: in [0, 1]; below ~0.3 treat the nodes as stale.
+        reinitialised: the nodes come from the Reeb graph (first frame or recovery).
+        lost: neither CPD nor the Reeb graph gave an acceptable chain this frame.
+        message: what happened, one line.
+        explained: fraction of the points within ``inlier_dist`` of the chain.
+        residual: mean distance of those points to the chain, m.
+        length: chain length, m.
+        iterations: CPD iterations run (0 when CPD did not run).
+    """
+
+    nodes: NDArray[np.float64]
+    confidence: float
+    reinitialised: bool
+    lost: bool
+    message: str
+    explained: float = 0.0
+    residual: float = float("nan")
+    length: float = float("nan")
+    iterations: int = 0
+
+
+def _nearest_distance(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(len(a),) distance from each row of ``a`` to its nearest row of ``b``."""
+    c = a.mean(axis=0)
+    a, b = (a - c).astype(np.float32), (b - c).astype(np.float32)
+    d2 = (a * a).sum(1)[:, None] - 2.0 * (a @ b.T) + (b * b).sum(1)[None, :]
+    return np.sqrt(np.maximum(d2.min(axis=1), 0.0)).astype(np.float64)
+
+
+@dataclass(frozen=True)
+class _Quality:
+    ok: bool
+    confidence: float
+    explained: float
+    residual: float
+    length: float
+    reason: str
+
+
+@dataclass
+class CableTracker:
+    """Tracks one cable clamped at ``fixed_end`` through a sequence of point clouds.
+
+    Attributes:
+        fixed_end: (3,) clamped end of the cable (on its centre line), table frame, m.
+        cable_length: known cable length, m (None skips the length check).
+        n_nodes: number of nodes N.
+        beta, lam, w, max_iter, tol, mu, anchor_weight: CPD parameters
+            (see :func:`~cableroute.perception.cpd.cpd_register`).
+        pin_fixed_end: pin node 0 to ``fixed_end`` during CPD.
+        inlier_dist: a point within this distance of the chain is explained, m.
+        min_explained: smallest acceptable explained fraction.
+        max_residual: largest acceptable mean distance of explained points, m.
+        length_band: acceptable chain length / ``cable_length`` range.
+        max_start_error: largest acceptable distance of node 0 from ``fixed_end``, m.
+        max_mean_step: largest acceptable mean node motion between frames, m.
+        min_points: fewer valid points than this give a zero-confidence result.
+        sigma2_min_init: floor of the warm-start variance, m^2.
+        axis_offset: distance from the centroid of the visible surface to the cable's centre
+            line, m, removed from the points' z before tracking (a camera above the table sees
+            the top of the cable: about ``2 / pi * radius``; 0 tracks the visible surface).
+        tip_quantile: quantile of the points beyond the last CPD node that sets the loose end
+            (see ``_extend_tip``).
+        reeb: extra keyword arguments for
+            :func:`~cableroute.perception.reeb.initialize_chain`.
+    """
+
+    fixed_end: ArrayLike
+    cable_length: float | None = None
+    n_nodes: int = 50
+    beta: float = 0.08
+    lam: float = 1.0
+    w: float = 0.1
+    max_iter: int = 20
+    tol: float = 5e-4
+    mu: float = 0.0
+    anchor_weight: float = 10.0
+    pin_fixed_end: bool = True
+    inlier_dist: float = 0.015
+    min_explained: float = 0.7
+    max_residual: float = 0.008
+    length_band: tuple[float, float] = (0.8, 1.2)
+    max_start_error: float = 0.03
+    max_mean_step: float = 0.05
+    min_points: int = 20
+    sigma2_min_init: float = 1e-5
+    axis_offset: float = 0.0
+    tip_quantile: float = 0.9
+    reeb: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        fe = np.asarray(self.fixed_end, dtype=np.float64).reshape(-1)
+        if fe.shape != (3,) or not np.all(np.isfinite(fe)):
+            raise PerceptionError(f"fixed_end must be a finite (3,) position, got {self.fixed_end}")
+        self.fixed_end = fe
+        if self.n_nodes < 3:
+            raise PerceptionError(f"n_nodes must be >= 3, got {self.n_nodes}")
+        if self.cable_length is not None and not self.cable_length > 0:
+            raise PerceptionError(f"cable_length must be positive, got {self.cable_length}")
+        self.reset()
+
+    # ------------------------------------------------------------------ state
+    def reset(self) -> None:
+        """Forget the tracked chain; the next update initialises from the Reeb graph."""
+        self._nodes: NDArray[np.float64] | None = None
+        self._sigma2: float | None = None
+        self._lost = False
+
+    @property
+    def nodes(self) -> NDArray[np.float64] | None:
+        """(N, 3) last accepted chain (a copy), or None before the first success."""
+        return None if self._nodes is None else self._nodes.copy()
+
+    @property
+    def sigma2(self) -> float | None:
+        """CPD variance of the last accepted frame, m^2."""
+        return self._sigma2
+
+    # ----------------------------------------------------------------- update
+    def update(
+        self, points: ArrayLike, *, anchors: Mapping[int, ArrayLike] | None = None
+    ) -> TrackResult:
+        """Estimate the chain from this frame's cable points.
+
+        Args:
+            points: (M, 3) cable points, table frame, m (non-finite rows are dropped).
+            anchors: ``{node index: (3,) position}`` of nodes known this frame (e.g. held by a
+                gripper), table frame, m; used as CPD anchors.
+
+        Returns:
+            A :class:`TrackResult`.
+
+        Raises:
+            PerceptionError: if ``points`` is not an (M, 3) array.
+        """
+        pts = np.asarray(points, dtype=np.float64)
+        if pts.ndim != 2 or pts.shape[1] != 3:
+            raise PerceptionError(f"points must be an (M, 3) array, got shape {pts.shape}")
+        pts = pts[np.all(np.isfinite(pts), axis=1)]
+        if self.axis_offset:
+            pts = pts - np.array([0.0, 0.0, self.axis_offset])
+        if len(pts) < self.min_points:
+            return self._stale(f"too few points ({len(pts)} < {self.min_points}); state kept")
+
+        if self._nodes is None or self._lost:
+            res = self._try_reeb(pts, "initialised")
+            if res is not None:
+                return res
+            if self._nodes is not None:  # lost before: CPD from the last good chain
+                res, _ = self._try_cpd(pts, anchors)
+                if res is not None:
+                    return res
+            return self._mark_lost("Reeb-graph initialisation failed")
+
+        res, why = self._try_cpd(pts, anchors)
+        if res is not None:
+            return res
+        res = self._try_reeb(pts, f"re-initialised ({why})")
+        if res is not None:
+            return res
+        return self._mark_lost(f"CPD check failed ({why}) and Reeb-graph initialisation failed")
+
+    # --------------------------------------------------------------- helpers
+    def _stale(self, message: str) -> TrackResult:
+        if self._nodes is None:
+            return TrackResult(np.full((self.n_nodes, 3), np.nan), 0.0, False, True, message)
+        return TrackResult(self._nodes.copy(), 0.0, False, self._lost, message)
+
+    def _mark_lost(self, message: str) -> TrackResult:
+        self._lost = True
+        if self._nodes is None:
+            return TrackResult(np.full((self.n_nodes, 3), np.nan), 0.0, False, True, message)
+        return TrackResult(self._nodes.copy(), 0.05, False, True, message + "; kept previous nodes")
+
+    def _accept(self, nodes: NDArray[np.float64], sigma2: float | None) -> None:
+        self._nodes = nodes
+        self._sigma2 = sigma2
+        self._lost = False
+
+    def _try_reeb(self, pts: NDArray[np.float64], what: str) -> TrackResult | None:
+        r = initialize_chain(pts, self.fixed_end, n_nodes=self.n_nodes, **self.reeb)
+        if not r.ok:
+            return None
+        q = self._quality(pts, r.nodes, previous=None)
+        if not q.ok:
+            return None
+        self._accept(r.nodes, None)
+        return TrackResult(
+            r.nodes.copy(), q.confidence, True, False, f"{what} from the Reeb graph: {r.message}",
+            q.explained, q.residual, q.length,
+        )
+
+    def _try_cpd(
+        self, pts: NDArray[np.float64], anchors: Mapping[int, ArrayLike] | None
+    ) -> tuple[TrackResult | None, str]:
+        assert self._nodes is not None
+        prior = self._nodes
+        sigma2 = warm_sigma2(pts, prior, self._sigma2, w=self.w, floor=self.sigma2_min_init)
+        pins: dict[int, ArrayLike] = {}
+        if self.pin_fixed_end:
+            pins[0] = self.fixed_end
+        if anchors:
+            pins.update({int(k) % self.n_nodes: v for k, v in anchors.items()})
+        r = cpd_register(
+            pts, prior, beta=self.beta, lam=self.lam, w=self.w, max_iter=self.max_iter,
+            tol=self.tol, sigma2=sigma2, mu=self.mu, anchors=pins or None,
+            anchor_weight=self.anchor_weight,
+        )
+        nodes = equalize_spacing(self._extend_tip(pts, r.nodes), self.n_nodes)
+        q = self._quality(pts, nodes, previous=prior)
+        if not q.ok:
+            return None, q.reason
+        self._accept(nodes, r.sigma2)
+        return (
+            TrackResult(
+                nodes.copy(), q.confidence, False, False,
+                f"tracked by CPD in {r.iterations} iterations", q.explained, q.residual,
+                q.length, r.iterations,
+            ),
+            "",
+        )
+
+    def _extend_tip(self, pts: NDArray[np.float64], nodes: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Move the loose end out to where the points end.
+
+        A mixture centroid sits inside the points it explains, so CPD's last node lies about
+        half a node spacing short of the tip, and re-sampling would spread that shortfall
+        along the whole chain. The points near the chain's end that lie beyond the last node
+        (projected on the last segment's direction) give the tip: their ``tip_quantile``
+        projection, capped at one node spacing and at the known cable length. Points nearer to
+        the rest of the chain than to the last node are not the tip's.
+        """
+        u = nodes[-1] - nodes[-2]
+        spacing = float(np.linalg.norm(u))
+        if spacing < 1e-9:
+            return nodes
+        u = u / spacing
+        rel = pts - nodes[-1]
+        along = rel @ u
+        across = np.linalg.norm(rel - along[:, None] * u, axis=1)
+        cand = (along > 0.0) & (along < 2.0 * spacing) & (across < self.inlier_dist)
+        if cand.sum() < 3:
+            return nodes
+        # only points that belong to the tip: not nearer to another part of the chain (the loose
+        # end touching the cable elsewhere must not pull it along that strand)
+        own = np.linalg.norm(rel[cand], axis=1)
+        other = distances_to_chain(pts[cand], nodes[:-2])
+        beyond = along[cand][own < other]
+        if len(beyond) < 3:
+            return nodes
+        ext = min(float(np.quantile(beyond, self.tip_quantile)), spacing)
+        if self.cable_length is not None:  # never beyond the known length
+            ext = min(ext, max(self.cable_length - float(polyline_lengths(nodes)[-1]), 0.0))
+        if ext <= 1e-4:
+            return nodes
+        return np.vstack([nodes, nodes[-1] + ext * u])
+
+    def _quality(
+        self,
+        pts: NDArray[np.float64],
+        nodes: NDArray[np.float64],
+        previous: NDArray[np.float64] | None,
+    ) -> _Quality:
+        d = distances_to_chain(pts, nodes)
+        inl = d <= self.inlier_dist
+        explained = float(inl.mean())
+        residual = float(d[inl].mean()) if inl.any() else float("inf")
+        length = float(polyline_lengths(nodes)[-1])
+        start_err = float(np.linalg.norm(nodes[0] - self.fixed_end))
+        reasons = []
+        if explained < self.min_explained:
+            reasons.append(f"explained {explained:.2f} < {self.min_explained}")
+        if residual > self.max_residual:
+            reasons.append(f"residual {residual * 1e3:.1f} mm > {self.max_residual * 1e3:.1f} mm")
+        ratio = 1.0
+        if self.cable_length is not None:
+            ratio = length / self.cable_length
+            lo, hi = self.length_band
+            if not lo <= ratio <= hi:
+                reasons.append(f"length ratio {ratio:.2f} outside [{lo}, {hi}]")
+        if start_err > self.max_start_error:
+            reasons.append(f"first node {start_err * 1e3:.0f} mm from the fixed end")
+        if previous is not None:
+            step = float(np.linalg.norm(nodes - previous, axis=1).mean())
+            if step > self.max_mean_step:
+                reasons.append(f"mean node motion {step * 1e3:.0f} mm > {self.max_mean_step * 1e3:.0f} mm")
+        # node support: share of nodes with a point near them (low under occlusion)
+        support = float(np.mean(_nearest_distance(nodes, pts) <= self.inlier_dist))
+        conf = (
+            np.clip(explained, 0.0, 1.0)
+            * np.clip(1.0 - residual / (2.0 * self.max_residual), 0.0, 1.0) ** 0.5
+            * np.clip(1.0 - abs(ratio - 1.0) / 0.4, 0.0, 1.0)
+            * (0.5 + 0.5 * support)
+        )
+        ok = not reasons
+        conf = float(conf) if ok else float(min(conf, 0.2))
+        return _Quality(ok, conf, explained, residual, length, "; ".join(reasons))

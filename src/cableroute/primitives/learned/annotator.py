@@ -1,0 +1,475 @@
+"""Automatic annotator: demonstrations for the learned primitives, found by trial in simulation.
+
+The paper's humans click pick and place points on a synthesized image for 100 demonstrations per
+primitive (Sec. V-B2). Here the annotator tries candidate actions in the simulator from one saved
+start state and keeps the best one.
+
+One annotator seed gives two demonstrations, as in the paper's stretch-then-cross/insert protocol:
+
+1. trial scenario ``perturb(generate_scenario(seed, ...), seed)`` (even seeds: single posts only,
+   so the first step is a *cross*; odd seeds: mostly channels, so it is an *insert*); with
+   probability ``advance_prob`` the rule policy first executes the plan's first step, so that
+   starts with cable already routed round a fixture are represented too;
+2. the *stretch* demonstration from the state before the next planned step;
+3. the *cross* / *insert* demonstration from the state after the best stretch, robot 0 holding.
+
+Candidates: the rule policy's action (``c = 5``, ``d = 5 cm``) and ``n - 1`` variations of it
+(random ``c`` in 1..8 for a stretch, 2..10 otherwise, ``d`` in 2-9 cm, ``taut`` in 0.8-1.0, the place direction turned by
+N(0, 25 deg) about the fixture, place noise N(0, 1 cm)).
+
+Scores (higher is better; a demonstration is ``valid`` when its best candidate has score >= 0):
+
+* every candidate: the grasp must succeed and the monitors stay within the
+  :class:`~cableroute.execution.Limits` (edge strain <= 10 %, fixture force <= 6 N), else the
+  score is ``-1 - excess``;
+* stretch: no other fixture point may change sign while robot 0 holds (the target may already
+  reach its target sign), then
+  ``score = 0.001 + max(0.1 - w - 0.05 * min(slack, 1), 0)`` with ``w`` the distance from the target fixture to the
+  cable (m: the cable should pass close to it) and ``slack = arc / taut - 1``: the cable length
+  from the fixed end to the held vertex over the length of the taut path from the fixed end
+  through the fixture points that touch that part of the cable (within 2.5 cm, in arc order)
+  to the holder;
+* cross / insert: after both grippers let go and the cable settled 0.5 s, the target sign must
+  be reached (the executor's success test); then ``score = margin - 0.02 * changed``, the signed
+  distance of the fixture from the cable on the correct side (m) less 2 cm per other fixture
+  point whose sign changed.
+
+Runtime (measured, docs/primitives.md): about 15-25 s of one core per seed.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from cableroute.errors import CableRouteError
+from cableroute.execution import Limits
+from cableroute.geometry import polyline_lengths
+from cableroute.planning import Step, plan_route
+from cableroute.primitives.base import PrimitiveInput, nearest_node, pick_yaw_at
+from cableroute.primitives.learned.dataset import (
+    demo_filename,
+    done_seeds,
+    save_demo,
+    summary_filename,
+    write_meta,
+)
+from cableroute.primitives.rule import RulePolicy
+from cableroute.spatial import project_onto_cable, spatial_state
+
+ANNOTATOR_VERSION = 2
+
+
+@dataclass(frozen=True)
+class AnnotatorConfig:
+    """Options of the annotator (recorded in the dataset's ``meta.json``).
+
+    Attributes:
+        n_stretch: stretch candidates per demonstration (the rule action included).
+        n_route: cross/insert candidates per demonstration.
+        n_fixtures: range of the number of fixtures of the generated scenarios.
+        preset: cable preset.
+        advance_prob: probability that the rule policy first executes one planned step.
+        n_nodes: cable nodes a policy sees.
+        settle_time: settling after both grippers let go, s.
+        limits: over-stretching thresholds.
+    """
+
+    n_stretch: int = 4
+    n_route: int = 4
+    n_fixtures: tuple[int, int] = (1, 5)
+    preset: str = "rope-red"
+    advance_prob: float = 0.25
+    n_nodes: int = 50
+    settle_time: float = 0.5
+    limits: Limits = field(default_factory=Limits)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dictionary."""
+        d = asdict(self)
+        d["n_fixtures"] = list(self.n_fixtures)
+        d["version"] = ANNOTATOR_VERSION
+        return d
+
+
+# --------------------------------------------------------------- simulation
+def _robot_snapshot(robot) -> dict[str, Any]:
+    """What ``restore_state`` does not restore for one SimRobot: its grasp bookkeeping.
+
+    The physics state (``mjSTATE_INTEGRATION``) holds ``eq_active`` and the mocap poses; the
+    grasp anchors are model data (``eq_data``) and the held list is Python-side.
+    """
+    held = list(robot.held_vertices)
+    eq = np.array([robot.world.model.eq_data[robot._eq[i], 0:3] for i in held]).reshape(-1, 3)
+    return {"held": held, "eq": eq, "yaw": float(robot._yaw)}
+
+
+def _robot_restore(robot, snap: dict[str, Any]) -> None:
+    for i, off in zip(snap["held"], snap["eq"], strict=True):
+        robot.world.model.eq_data[robot._eq[i], 0:3] = off
+    robot._held = list(snap["held"])
+    robot._yaw = float(snap["yaw"])
+    robot.safety_stopped = False
+
+
+def _release_fast(robot) -> None:
+    """Open the jaws and lift straight up (the executor also goes home: the cable is not touched)."""
+    d = robot.world.data
+    for i in robot.held_vertices:
+        d.eq_active[robot._eq[i]] = 0
+    robot._held = []
+    here = robot.position
+    robot.world.run(0.05)
+    robot.move([[here[0], here[1], robot.limits.lift_height]])
+
+
+def _signs(world, n_nodes: int) -> tuple[NDArray[np.int8], Any]:
+    st = spatial_state(world.cable_nodes(n_nodes), world.fixture_positions(), cable_radius=world.scenario.cable.radius)
+    return st.signs, st
+
+
+def _slack(nodes: NDArray[np.float64], fixtures: NDArray[np.float64], held_xy: NDArray[np.float64]) -> float:
+    """Cable length from the fixed end to the held node over the taut path's length, minus 1."""
+    h = nearest_node(nodes, held_xy)
+    if h < 1:
+        return 0.0
+    part = nodes[: h + 1, :2]
+    arc = float(polyline_lengths(part)[-1])
+    proj = project_onto_cable(part, fixtures)
+    touch = sorted(
+        (float(a), tuple(fixtures[i])) for i, (a, dist) in enumerate(zip(proj.arc_length, proj.distance, strict=True)) if dist < 0.025
+    )
+    path = np.array([part[0]] + [p for _, p in touch] + [part[-1]])
+    taut = float(polyline_lengths(path)[-1])
+    return arc / max(taut, 1e-6) - 1.0
+
+
+@dataclass
+class Outcome:
+    """Result of trying one action from a start state."""
+
+    score: float
+    valid: bool
+    reached: bool
+    strain: float
+    force: float
+    grasped: bool
+    detail: str = ""
+
+
+def execute_candidate(
+    world,
+    robots,
+    kind: str,
+    step: Step,
+    pick_xy: NDArray[np.float64],
+    pick_yaw: float,
+    place_xy: NDArray[np.float64],
+    config: AnnotatorConfig,
+    signs_before: NDArray[np.int8],
+) -> Outcome:
+    """Execute one action in ``world`` (already at its start state) and score it (module doc)."""
+    lim = config.limits
+    world.monitor.reset()
+    robot = robots[0] if kind == "stretch" else robots[1]
+    try:
+        grasp = robot.pick(float(pick_xy[0]), float(pick_xy[1]), float(pick_yaw))
+        if not grasp.success:
+            return Outcome(-2.0, False, False, 0.0, 0.0, False, grasp.message)
+        robot.place(float(place_xy[0]), float(place_xy[1]))
+        if kind != "stretch":
+            for r in (robots[1], robots[0]):
+                if r.holding:
+                    _release_fast(r)
+            world.run(config.settle_time)
+    except CableRouteError as exc:
+        return Outcome(-3.0, False, False, 0.0, 0.0, False, f"{type(exc).__name__}: {exc}")
+    reading = world.reading()
+    strain, force = float(reading.max_edge_strain), float(reading.max_fixture_force)
+    excess = max(strain - lim.max_edge_strain, 0.0) + max(force - lim.max_fixture_force, 0.0) / 10.0
+    signs, st = _signs(world, config.n_nodes)
+    k = step.fixture_index
+    changed = np.delete(signs != signs_before, k)
+    if kind == "stretch":
+        # The stretch must not flip any other fixture point; flipping the target early is allowed.
+        reached = bool(not np.any(changed) and signs[k] in (signs_before[k], step.target_sign))
+        nodes = world.cable_nodes(config.n_nodes)
+        w = abs(float(st.signed_distance[k]))
+        slack = _slack(nodes, world.fixture_positions(), robot.position[:2])
+        quality = max(0.1 - w - 0.05 * min(max(slack, 0.0), 1.0), 0.0) + 1e-3
+    else:
+        # As the executor: the step succeeds when the target sign is reached; flipping other
+        # (not yet routed) points costs 2 cm of margin each.
+        reached = bool(signs[k] == step.target_sign)
+        quality = float(st.signed_distance[k]) * float(step.target_sign) - 0.02 * float(np.sum(changed))
+    if excess > 0:
+        return Outcome(-1.0 - excess, False, reached, strain, force, True, "over-stretched")
+    if not reached:
+        return Outcome(-0.5 if kind == "stretch" else -1.0 + 0.5 * math.tanh(quality), False, False, strain, force, True, "target not met")
+    return Outcome(max(quality, 0.0), True, True, strain, force, True)
+
+
+def _candidates(
+    inp: PrimitiveInput, kind: str, n: int, rng: np.random.Generator
+) -> list[tuple[NDArray[np.float64], float, NDArray[np.float64]]]:
+    """Rule action first, then ``n - 1`` random variations of it (module doc)."""
+    out = []
+    nodes = inp.nodes
+    for i in range(n):
+        if i == 0:
+            pol = RulePolicy()
+        else:
+            # stretch: c from 1 (a pick near the fixture lifts the cable far from the clamp, so
+            # the lift strains it less), route: from 2
+            lo, hi = (1, 9) if kind == "stretch" else (2, 11)
+            pol = RulePolicy(
+                c=int(rng.integers(lo, hi)), d=float(rng.uniform(0.02, 0.09)), taut=float(rng.uniform(0.8, 1.0))
+            )
+        a = pol.act(inp, kind)  # type: ignore[arg-type]
+        place = np.array(a.place_xy)
+        if i > 0:
+            p = inp.target_xy
+            ang = rng.normal(0.0, math.radians(25.0))
+            c, s = math.cos(ang), math.sin(ang)
+            place = p + np.array([[c, -s], [s, c]]) @ (place - p) + rng.normal(0.0, 0.01, size=2)
+        j = a.pick_node
+        out.append((nodes[j, :2].copy(), pick_yaw_at(nodes, j), place))
+    return out
+
+
+def _scenario_for_seed(seed: int, config: AnnotatorConfig):
+    from cableroute.scenario_gen import generate_scenario, perturb
+
+    channel_prob = 0.0 if seed % 2 == 0 else 0.85
+    base = generate_scenario(seed, config.n_fixtures, channel_prob=channel_prob, preset=config.preset)
+    return perturb(base, seed)
+
+
+def _plan(world, signs) -> list[Step]:
+    sc = world.scenario
+    plan = plan_route(signs, sc.goal_signs(), world.fixture_points, fixed_end_xy=sc.fixed_end[:2], cable_length=sc.cable.length)
+    return list(plan.steps)
+
+
+def annotate_seed(seed: int, config: AnnotatorConfig | None = None) -> list[dict[str, Any]]:
+    """Find the stretch and the cross/insert demonstrations of one seed (module doc).
+
+    Returns:
+        Zero to two dictionaries of arrays in the on-disk layout of
+        :mod:`cableroute.primitives.learned.dataset`.
+    """
+    from cableroute.scenario import scenario_to_dict
+    from cableroute.sim import CableWorld, make_robots
+
+    cfg = config or AnnotatorConfig()
+    rng = np.random.default_rng([seed, 7])
+    sc = _scenario_for_seed(seed, cfg)
+    world = CableWorld(sc)
+    robots = make_robots(world)
+    fixtures = world.fixture_positions()
+    signs, _ = _signs(world, cfg.n_nodes)
+    steps = _plan(world, signs)
+    if not steps:
+        return []
+    if len(steps) >= 2 and rng.random() < cfg.advance_prob:
+        fresh, fresh_signs, fresh_steps = world.save_state(), signs, steps
+        rule = RulePolicy()
+        step0 = steps[0]
+        a = rule.act(PrimitiveInput(world.cable_nodes(cfg.n_nodes), fixtures, world.fixture_points, step0, cable_radius=sc.cable.radius), "stretch")
+        g = robots[0].pick(*a.pick_xy, a.pick_yaw)
+        if g.success:
+            robots[0].place(*a.place_xy)
+            b = rule.act(PrimitiveInput(world.cable_nodes(cfg.n_nodes), fixtures, world.fixture_points, step0, holder_xy=a.place_xy, cable_radius=sc.cable.radius), step0.primitive)
+            if robots[1].pick(*b.pick_xy, b.pick_yaw).success:
+                robots[1].place(*b.place_xy)
+        for r in (robots[1], robots[0]):
+            if r.holding:
+                _release_fast(r)
+        world.run(cfg.settle_time)
+        signs, _ = _signs(world, cfg.n_nodes)
+        try:
+            steps = _plan(world, signs)
+        except CableRouteError:
+            steps = []
+        if not steps:  # routed already (or unplannable): annotate the first step instead
+            world.restore_state(fresh)
+            signs, steps = fresh_signs, fresh_steps
+    step = steps[0]
+    scenario_json = json.dumps(scenario_to_dict(sc))
+    fixture_kind = np.array([p.kind for p in world.fixture_points])
+    names = [p.fixture for p in world.fixture_points]
+    fixture_group = np.array([names.index(n) for n in names], dtype=np.int64)
+    demos = []
+    holder = None
+    for kind in ("stretch", step.primitive):
+        start = world.save_state()
+        snaps = [_robot_snapshot(r) for r in robots]
+        nodes = world.cable_nodes(cfg.n_nodes)
+        signs_before, _ = _signs(world, cfg.n_nodes)
+        inp = PrimitiveInput(nodes, fixtures, world.fixture_points, step, holder_xy=holder, cable_radius=sc.cable.radius)
+        cands = _candidates(inp, kind, cfg.n_stretch if kind == "stretch" else cfg.n_route, rng)
+        results = []
+        for pick, yaw, place in cands:
+            world.restore_state(start)
+            for r, s in zip(robots, snaps, strict=True):
+                _robot_restore(r, s)
+            results.append(execute_candidate(world, robots, kind, step, pick, yaw, place, cfg, signs_before))
+        scores = np.array([r.score for r in results])
+        best = int(np.argmax(scores))
+        pick, yaw, place = cands[best]
+        h = snaps[0]
+        demos.append(
+            {
+                "kind": kind,
+                "seed": int(seed),
+                "nodes": nodes,
+                "fixtures": fixtures,
+                "fixture_kind": fixture_kind,
+                "fixture_group": fixture_group,
+                "target_index": int(step.fixture_index),
+                "target_sign": int(step.target_sign),
+                "holder_xy": np.array(holder if holder is not None else (np.nan, np.nan), dtype=float),
+                "pick": pick,
+                "place": place,
+                "pick_yaw": float(yaw),
+                "pick_node": nearest_node(nodes, pick),
+                "score": float(scores[best]),
+                "valid": bool(results[best].valid),
+                "reached": bool(results[best].reached),
+                "candidates": np.array([[*c[0], *c[2], c[1]] for c in cands]),
+                "candidate_scores": scores,
+                "strain": results[best].strain,
+                "force": results[best].force,
+                "start_state": start,
+                "held_vertices": np.array(h["held"], dtype=np.int64),
+                "held_eq": np.asarray(h["eq"], dtype=float).reshape(-1, 3),
+                "held_yaw": float(h["yaw"]),
+                "scenario": scenario_json,
+                "step_json": json.dumps(asdict(step)),
+            }
+        )
+        if kind != "stretch" or not results[best].valid:
+            break
+        # Continue from the best stretch, robot 0 holding (re-run it: the last try may differ).
+        world.restore_state(start)
+        for r, s in zip(robots, snaps, strict=True):
+            _robot_restore(r, s)
+        execute_candidate(world, robots, kind, step, pick, yaw, place, cfg, signs_before)
+        if not robots[0].holding:
+            break
+        holder = tuple(float(v) for v in robots[0].position[:2])
+    return demos
+
+
+def replay_demo(demo_data: dict[str, Any], pick_xy, pick_yaw: float, place_xy, config: AnnotatorConfig | None = None) -> Outcome:
+    """Run an action from a saved demonstration's start state in a fresh world and score it.
+
+    Args:
+        demo_data: the arrays of a demonstration (``Demo.data`` or the annotator's dict).
+        pick_xy, place_xy: (2,) table frame, m.
+        pick_yaw: rad.
+    """
+    from cableroute.scenario import scenario_from_dict
+    from cableroute.sim import CableWorld, make_robots
+
+    cfg = config or AnnotatorConfig()
+    sc = scenario_from_dict(json.loads(str(demo_data["scenario"])))
+    world = CableWorld(sc)
+    robots = make_robots(world)
+    world.restore_state(np.asarray(demo_data["start_state"], dtype=float))
+    held = [int(v) for v in np.asarray(demo_data["held_vertices"]).reshape(-1)]
+    _robot_restore(robots[0], {"held": held, "eq": np.asarray(demo_data["held_eq"]).reshape(-1, 3), "yaw": float(demo_data["held_yaw"])})
+    step_d = json.loads(str(demo_data["step_json"]))
+    step = Step(**{**step_d, "state_before": tuple(step_d["state_before"]), "state_after": tuple(step_d["state_after"])})
+    signs_before, _ = _signs(world, cfg.n_nodes)
+    return execute_candidate(world, robots, str(demo_data["kind"]), step, np.asarray(pick_xy, float), float(pick_yaw), np.asarray(place_xy, float), cfg, signs_before)
+
+
+def annotate_and_save(seed: int, out_dir: str, config: AnnotatorConfig) -> dict[str, Any]:
+    """Annotate one seed and write its demonstrations and summary (the summary last)."""
+    t0 = time.perf_counter()
+    summary: dict[str, Any] = {"seed": int(seed), "files": [], "error": ""}
+    try:
+        for d in annotate_seed(seed, config):
+            save_demo(out_dir, d)
+            summary["files"].append(demo_filename(seed, d["kind"]))
+            summary.setdefault("scores", {})[d["kind"]] = float(d["score"])
+            summary.setdefault("valid", {})[d["kind"]] = bool(d["valid"])
+    except CableRouteError as exc:
+        summary["error"] = f"{type(exc).__name__}: {exc}"
+    summary["wall_time"] = round(time.perf_counter() - t0, 3)
+    path = Path(out_dir) / summary_filename(seed)
+    path.write_text(json.dumps(summary))
+    return summary
+
+
+def generate_dataset(
+    out_dir: str | Path,
+    seeds: range | list[int],
+    *,
+    config: AnnotatorConfig | None = None,
+    workers: int = 2,
+    ray_address: str | None = None,
+    progress: bool = True,
+) -> list[dict[str, Any]]:
+    """Annotate many seeds into a dataset folder; resumable (seeds already done are skipped).
+
+    Args:
+        out_dir: dataset folder (created).
+        seeds: annotator seeds.
+        config: annotator options (must match an existing folder's ``meta.json``).
+        workers: local worker processes (``ProcessPoolExecutor``); 1 runs in this process.
+        ray_address: run on this Ray cluster instead (``"auto"``, ``"local"`` for an in-process
+            cluster, or ``host:port``); needs ``pip install ray``.
+        progress: show a tqdm progress bar.
+
+    Returns:
+        The per-seed summaries of the seeds run now.
+    """
+    from tqdm import tqdm
+
+    from cableroute.primitives.learned.canvas import DEFAULT_EXTENT, DEFAULT_SIZE
+
+    cfg = config or AnnotatorConfig()
+    out = Path(out_dir)
+    write_meta(out, {"annotator": cfg.to_dict(), "canvas": {"size": DEFAULT_SIZE, "extent": DEFAULT_EXTENT}, "created": time.strftime("%Y-%m-%dT%H:%M:%S")})
+    todo = [int(s) for s in seeds if int(s) not in done_seeds(out)]
+    bar = tqdm(total=len(todo), desc="annotate", disable=not progress, unit="seed")
+    results: list[dict[str, Any]] = []
+    if ray_address is not None:
+        try:
+            import ray
+        except ImportError:
+            raise CableRouteError("--ray-address needs Ray: pip install 'cableroute[ray]'") from None
+        if not ray.is_initialized():
+            if ray_address == "local":
+                ray.init(num_cpus=max(1, workers), include_dashboard=False, log_to_driver=False)
+            else:
+                ray.init(address=ray_address, log_to_driver=False)
+        remote = ray.remote(annotate_and_save)
+        pending = [remote.remote(s, str(out), cfg) for s in todo]
+        while pending:
+            ready, pending = ray.wait(pending, num_returns=1)
+            results.append(ray.get(ready[0]))
+            bar.update(1)
+    elif workers <= 1:
+        for s in todo:
+            results.append(annotate_and_save(s, str(out), cfg))
+            bar.update(1)
+    else:
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            futs = [pool.submit(annotate_and_save, s, str(out), cfg) for s in todo]
+            for f in as_completed(futs):
+                results.append(f.result())
+                bar.update(1)
+    bar.close()
+    return results

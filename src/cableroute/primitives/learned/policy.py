@@ -1,0 +1,215 @@
+"""The learned primitive policies (paper Sec. IV-C2) and their shipped weights.
+
+:class:`HeatmapPolicy` and :class:`RegressionPolicy` implement the
+:class:`~cableroute.primitives.base.Policy` protocol: the input state is drawn as the
+synthesized canvas (:func:`~cableroute.primitives.learned.canvas.render_canvas`), the network
+predicts a pick and a place point in the table frame, the pick is snapped to the nearest cable
+node (``pick_node``, ``pick_yaw`` from :func:`~cableroute.primitives.base.pick_yaw_at`); for a
+cross/insert while robot 0 holds, a pick at or before the held node is moved one node past it
+(as the rule policy does: picking between the clamp and the holder cannot route the cable).
+
+Far-off prediction (the paper's failure mode C): ``far_off=True`` when the predicted pick lies
+more than ``max_pick_distance`` (3 cm) from the cable, or (heatmap) when the pick or the place
+map is flat, i.e. its peak pixel probability is below ``min_peak``. ``info`` records the peak
+probabilities, the entropies and the pick's distance to the cable.
+
+Shipped weights: ``cableroute/weights/{heatmap,regression}.{pt,json}``, found with
+``importlib.resources`` and checked against the SHA-256 in the JSON before loading.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from cableroute.errors import PrimitiveError
+from cableroute.primitives.base import (
+    PRIMITIVE_KINDS,
+    PrimitiveAction,
+    PrimitiveInput,
+    PrimitiveKind,
+    nearest_node,
+    pick_yaw_at,
+    robot_for,
+)
+from cableroute.primitives.learned.canvas import render_canvas
+
+LEARNED_NAMES = ("heatmap", "regression")
+WEIGHTS_FORMAT_VERSION = 1
+
+
+class _LearnedPolicy:
+    name = "learned"
+
+    def __init__(self, net: Any, description: dict[str, Any]):
+        import torch
+
+        self._torch = torch
+        self.net = net.eval()
+        self.description = description
+        canvas = description.get("canvas", {})
+        self.size = int(canvas.get("size", 64))
+        self.extent = float(canvas.get("extent", 1.0))
+        far = description.get("far_off", {})
+        self.min_peak = float(far.get("min_peak", 0.01))
+        self.max_pick_distance = float(far.get("max_pick_distance", 0.03))
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(size={self.size}, extent={self.extent})"
+
+    def canvas(self, inp: PrimitiveInput, kind: PrimitiveKind) -> np.ndarray:
+        """(C, H, W) canvas of a policy input."""
+        return render_canvas(
+            inp.nodes, inp.fixtures, inp.fixture_points, inp.step, kind, inp.holder_xy, size=self.size, extent=self.extent
+        )
+
+    def _forward(self, inp: PrimitiveInput, kind: PrimitiveKind):
+        if kind not in PRIMITIVE_KINDS:
+            raise PrimitiveError(f"unknown primitive kind {kind!r}; use one of {PRIMITIVE_KINDS}")
+        x = self._torch.from_numpy(self.canvas(inp, kind)[None])
+        with self._torch.no_grad():
+            return self.net(x)[0]
+
+    def _decode(self, out: Any) -> tuple[np.ndarray, np.ndarray, dict[str, Any], bool]:
+        raise NotImplementedError
+
+    def act(self, inp: PrimitiveInput, kind: PrimitiveKind) -> PrimitiveAction:
+        """Pick and place for ``kind`` serving ``inp.step`` (module doc)."""
+        pick, place, info, flat = self._decode(self._forward(inp, kind))
+        return self.action_from_points(inp, kind, pick, place, info, flat)
+
+    def action_from_points(
+        self, inp: PrimitiveInput, kind: PrimitiveKind, pick: np.ndarray, place: np.ndarray,
+        info: dict[str, Any], flat: bool = False,
+    ) -> PrimitiveAction:
+        """Snap a predicted pick to the cable and build the action (far-off check included)."""
+        from cableroute.spatial import project_onto_cable
+
+        nodes = inp.nodes
+        dist = float(project_onto_cable(nodes, np.asarray(pick, float)[None]).distance[0])
+        j = nearest_node(nodes, pick)
+        if kind != "stretch" and inp.holder_xy is not None:
+            held = nearest_node(nodes, inp.holder_xy)
+            if j <= held:
+                j = min(held + 1, nodes.shape[0] - 1)
+                info["moved_past_holder"] = held
+        j = max(j, 1)
+        far = bool(flat or dist > self.max_pick_distance)
+        info.update(
+            predicted_pick=[float(pick[0]), float(pick[1])],
+            pick_distance=dist,
+            far_off_reason=("flat heatmap" if flat else "") + (" pick far from cable" if dist > self.max_pick_distance else ""),
+        )
+        return PrimitiveAction(
+            kind=kind,
+            robot=robot_for(kind),
+            pick_xy=(float(nodes[j, 0]), float(nodes[j, 1])),
+            pick_yaw=pick_yaw_at(nodes, j),
+            place_xy=(float(place[0]), float(place[1])),
+            pick_node=j,
+            hold_after=kind == "stretch",
+            far_off=far,
+            info=info,
+        )
+
+
+class HeatmapPolicy(_LearnedPolicy):
+    """Pick and place from the argmax of the heatmap network's two pixel softmaxes.
+
+    Args:
+        net: a :class:`~cableroute.primitives.learned.models.HeatmapNet`.
+        description: the weights' JSON description (canvas, far-off thresholds).
+    """
+
+    name = "heatmap"
+
+    def _decode(self, out):
+        from cableroute.primitives.learned.train import decode_heatmaps
+
+        d = decode_heatmaps(out, self.size, self.extent)
+        flat = bool(np.min(d.peak) < self.min_peak)
+        info = {
+            "pick_peak": float(d.peak[0]),
+            "place_peak": float(d.peak[1]),
+            "pick_entropy": float(d.entropy[0]),
+            "place_entropy": float(d.entropy[1]),
+        }
+        return d.pick, d.place, info, flat
+
+
+class RegressionPolicy(_LearnedPolicy):
+    """Pick and place regressed by the regression network.
+
+    Args:
+        net: a :class:`~cableroute.primitives.learned.models.RegressionNet`.
+        description: the weights' JSON description.
+    """
+
+    name = "regression"
+
+    def _decode(self, out):
+        from cableroute.primitives.learned.train import decode_regression
+
+        pick, place = decode_regression(out, self.extent)
+        return pick, place, {}, False
+
+
+def _weights_dir():
+    return resources.files("cableroute") / "weights"
+
+
+def load_description(name: str, folder: str | Path | None = None) -> dict[str, Any]:
+    """The JSON description of the weights called ``name`` (shipped, or in ``folder``)."""
+    if name not in LEARNED_NAMES:
+        raise PrimitiveError(f"unknown learned policy {name!r}; use one of {LEARNED_NAMES}")
+    base = Path(folder) if folder is not None else _weights_dir()
+    js = base / f"{name}.json"
+    if not js.is_file():
+        raise PrimitiveError(
+            f"no {name} weights in {base} ({name}.json missing); train them with "
+            f"`cableroute train primitives --model {name}` or use --policy rule"
+        )
+    try:
+        desc = json.loads(js.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise PrimitiveError(f"cannot read {js}: {exc}") from None
+    if desc.get("format_version") != WEIGHTS_FORMAT_VERSION or desc.get("architecture") != name:
+        raise PrimitiveError(f"{js}: not format_version {WEIGHTS_FORMAT_VERSION} {name} weights")
+    return desc
+
+
+def load_learned_policy(name: str, folder: str | Path | None = None) -> HeatmapPolicy | RegressionPolicy:
+    """Build the ``heatmap`` or ``regression`` policy from its weights (checked by SHA-256).
+
+    Args:
+        name: ``"heatmap"`` or ``"regression"``.
+        folder: a folder holding ``<name>.pt`` and ``<name>.json`` (default: the shipped ones).
+
+    Raises:
+        PrimitiveError: unknown name, weights missing, or their hash does not match.
+    """
+    desc = load_description(name, folder)
+    base = Path(folder) if folder is not None else _weights_dir()
+    pt = base / desc.get("weights_file", f"{name}.pt")
+    if not pt.is_file():
+        raise PrimitiveError(f"{name} weights file {pt} is missing; retrain or use --policy rule")
+    blob = pt.read_bytes()
+    digest = hashlib.sha256(blob).hexdigest()
+    if digest != desc.get("sha256"):
+        raise PrimitiveError(f"{pt}: SHA-256 {digest[:12]}... does not match its JSON ({str(desc.get('sha256'))[:12]}...)")
+    import io
+
+    import torch
+
+    from cableroute.primitives.learned.models import build_model
+
+    net = build_model(name, int(desc["in_channels"]), **desc.get("model_kwargs", {}))
+    state = torch.load(io.BytesIO(blob), map_location="cpu", weights_only=True)
+    net.load_state_dict(state)
+    cls = HeatmapPolicy if name == "heatmap" else RegressionPolicy
+    return cls(net, desc)

@@ -1,0 +1,386 @@
+"""Labels, losses, decoding and the training loop of the learned primitives.
+
+``train_primitives(data_dir, out_dir, model="heatmap"|"regression")`` trains one network for the
+three primitives on a demonstration folder (:mod:`~cableroute.primitives.learned.dataset`):
+
+* split: 15 % of the annotator *seeds* go to validation (a seed's stretch and cross/insert
+  demonstrations stay together), drawn with ``np.random.default_rng(seed)``;
+* every epoch re-augments every training demonstration (:func:`augment.random_augment`) and
+  renders its canvas; validation demonstrations are not augmented;
+* heatmap labels: a Gaussian (sigma :data:`LABEL_SIGMA_PX` px) normalised to sum 1 on the pick
+  and on the place pixel; loss: cross-entropy between it and the softmax over the pixels;
+* regression labels: pick and place divided by half the canvas extent; loss: smooth L1;
+* checkpoint ``out_dir/checkpoint.pt`` after every epoch (config, weights, optimiser, epoch,
+  history); ``resume=True`` continues from it when its config matches;
+* final ``out_dir/<model>.pt`` (state dict, float32) and ``out_dir/<model>.json`` (format
+  version, architecture, canvas, data description, command, validation errors in cm, SHA-256
+  of the ``.pt``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import sys
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from numpy.typing import NDArray
+from torch import nn
+
+from cableroute.errors import PrimitiveError
+from cableroute.primitives.learned.augment import AugmentConfig, StateSample, random_augment
+from cableroute.primitives.learned.canvas import (
+    CHANNELS,
+    DEFAULT_EXTENT,
+    DEFAULT_SIZE,
+    pixel_to_table,
+    render_canvas_arrays,
+    table_to_pixel,
+)
+from cableroute.primitives.learned.dataset import Demo, load_dataset, read_meta
+from cableroute.primitives.learned.models import build_model
+
+WEIGHTS_FORMAT_VERSION = 1
+LABEL_SIGMA_PX = 1.0
+MODEL_KWARGS: dict[str, dict[str, int]] = {
+    "heatmap": {"width": 16},
+    "regression": {"width": 16, "hidden": 64},
+}
+
+
+# ------------------------------------------------------------------ samples
+def demo_to_sample(demo: Demo) -> StateSample:
+    """The state and label of a demonstration."""
+    return StateSample(
+        nodes=demo.nodes,
+        fixtures=demo.fixtures,
+        target_index=demo.target_index,
+        target_sign=demo.target_sign,
+        kind=demo.kind,
+        holder_xy=demo.holder_xy,
+        pick=demo.pick,
+        place=demo.place,
+    )
+
+
+def sample_canvas(sample: StateSample, size: int = DEFAULT_SIZE, extent: float = DEFAULT_EXTENT) -> NDArray[np.float32]:
+    """(C, size, size) canvas of a sample (the same renderer the policies use)."""
+    return render_canvas_arrays(
+        sample.nodes,
+        sample.fixtures,
+        sample.target_index,
+        sample.target_sign,
+        sample.kind,
+        sample.holder_xy,
+        size=size,
+        extent=extent,
+    )
+
+
+def heatmap_target(xy: NDArray[np.float64], size: int, extent: float, sigma: float = LABEL_SIGMA_PX) -> NDArray[np.float32]:
+    """(size, size) Gaussian around the pixel of ``xy`` (continuous position), summing to 1."""
+    r, c = table_to_pixel(np.asarray(xy, dtype=np.float64), size, extent)
+    g = np.arange(size, dtype=np.float64)
+    h = np.exp(-((g[:, None] - r) ** 2 + (g[None, :] - c) ** 2) / (2 * sigma**2))
+    total = h.sum()
+    if total < 1e-12:  # label off the canvas: nearest border pixel
+        h = np.zeros((size, size))
+        h[int(np.clip(round(r), 0, size - 1)), int(np.clip(round(c), 0, size - 1))] = 1.0
+        total = 1.0
+    return (h / total).astype(np.float32)
+
+
+def heatmap_loss(logits: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """Cross-entropy of the pixel softmax against target distributions.
+
+    Args:
+        logits: (B, 2, H, W).
+        target: (B, 2, H, W), each (b, k) map summing to 1.
+    """
+    logp = torch.log_softmax(logits.flatten(2), dim=-1)
+    return -(target.flatten(2) * logp).sum(-1).mean()
+
+
+@dataclass(frozen=True)
+class HeatmapDecoding:
+    """Decoded heatmaps of one sample: points (table frame, m) and flatness measures."""
+
+    pick: NDArray[np.float64]
+    place: NDArray[np.float64]
+    peak: NDArray[np.float64]
+    entropy: NDArray[np.float64]
+
+
+def decode_heatmaps(logits: NDArray[np.floating] | torch.Tensor, size: int, extent: float) -> HeatmapDecoding:
+    """Argmax of each map with sub-pixel refinement (probability-weighted mean over the 3x3
+    window round the peak), converted to table coordinates.
+
+    Args:
+        logits: (2, H, W) pick and place logits.
+
+    Returns:
+        pick, place (2,) in m; peak (2,) largest pixel probability; entropy (2,) in nats.
+    """
+    x = torch.as_tensor(logits, dtype=torch.float32).detach()
+    prob = torch.softmax(x.flatten(1), dim=-1).reshape(x.shape).numpy().astype(np.float64)
+    pts, peaks, ents = [], [], []
+    for k in range(2):
+        p = prob[k]
+        r, c = np.unravel_index(int(np.argmax(p)), p.shape)
+        r0, r1, c0, c1 = max(r - 1, 0), min(r + 2, p.shape[0]), max(c - 1, 0), min(c + 2, p.shape[1])
+        win = p[r0:r1, c0:c1]
+        rr, cc = np.mgrid[r0:r1, c0:c1]
+        wsum = max(win.sum(), 1e-12)
+        rc = np.array([(rr * win).sum() / wsum, (cc * win).sum() / wsum])
+        pts.append(pixel_to_table(rc, size, extent))
+        peaks.append(float(p[r, c]))
+        ents.append(float(-(p * np.log(np.maximum(p, 1e-30))).sum()))
+    return HeatmapDecoding(pts[0], pts[1], np.array(peaks), np.array(ents))
+
+
+def decode_regression(out: NDArray[np.floating] | torch.Tensor, extent: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """(4,) network output -> pick (2,), place (2,) in m."""
+    v = torch.as_tensor(out).detach().double().numpy().reshape(4) * (extent / 2.0)
+    return v[:2].copy(), v[2:].copy()
+
+
+# ------------------------------------------------------------------- config
+@dataclass(frozen=True)
+class TrainConfig:
+    """Options of one training run (stored in checkpoints and the weights' JSON)."""
+
+    model: str = "heatmap"
+    epochs: int = 40
+    batch_size: int = 32
+    lr: float = 2e-3
+    weight_decay: float = 1e-4
+    seed: int = 0
+    val_fraction: float = 0.15
+    size: int = DEFAULT_SIZE
+    extent: float = DEFAULT_EXTENT
+    threads: int = 2
+
+
+def split_seeds(seeds: list[int], fraction: float, seed: int) -> set[int]:
+    """Validation seeds: ``round(fraction * n)`` of the unique seeds, at least 1 when n >= 2."""
+    uniq = sorted(set(seeds))
+    n_val = max(int(round(fraction * len(uniq))), 1 if len(uniq) >= 2 else 0)
+    rng = np.random.default_rng(seed)
+    return {int(s) for s in rng.choice(uniq, size=n_val, replace=False)} if n_val else set()
+
+
+def _batch(
+    samples: list[StateSample], cfg: TrainConfig
+) -> tuple[torch.Tensor, torch.Tensor]:
+    x = np.stack([sample_canvas(s, cfg.size, cfg.extent) for s in samples])
+    if cfg.model == "heatmap":
+        y = np.stack(
+            [np.stack([heatmap_target(s.pick, cfg.size, cfg.extent), heatmap_target(s.place, cfg.size, cfg.extent)]) for s in samples]
+        )
+    else:
+        y = np.stack([np.concatenate([s.pick, s.place]) / (cfg.extent / 2.0) for s in samples]).astype(np.float32)
+    return torch.from_numpy(x), torch.from_numpy(y)
+
+
+def _loss(model: nn.Module, x: torch.Tensor, y: torch.Tensor, cfg: TrainConfig) -> torch.Tensor:
+    out = model(x)
+    if cfg.model == "heatmap":
+        return heatmap_loss(out, y)
+    return nn.functional.smooth_l1_loss(out, y, beta=0.05)
+
+
+def predict(model: nn.Module, samples: list[StateSample], cfg: TrainConfig) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """(M, 2) pick and (M, 2) place predictions of a model, m."""
+    model.eval()
+    picks, places = [], []
+    with torch.no_grad():
+        for i in range(0, len(samples), 64):
+            x, _ = _batch(samples[i : i + 64], cfg)
+            out = model(x)
+            for o in out:
+                if cfg.model == "heatmap":
+                    d = decode_heatmaps(o, cfg.size, cfg.extent)
+                    pk, pl = d.pick, d.place
+                else:
+                    pk, pl = decode_regression(o, cfg.extent)
+                picks.append(pk)
+                places.append(pl)
+    return np.array(picks).reshape(-1, 2), np.array(places).reshape(-1, 2)
+
+
+def errors_cm(model: nn.Module, samples: list[StateSample], cfg: TrainConfig) -> dict[str, Any]:
+    """Mean / 90th-percentile pick and place errors (cm), overall and per primitive."""
+    if not samples:
+        return {}
+    pk, pl = predict(model, samples, cfg)
+    e_pick = 100 * np.linalg.norm(pk - np.array([s.pick for s in samples]), axis=1)
+    e_place = 100 * np.linalg.norm(pl - np.array([s.place for s in samples]), axis=1)
+    kinds = np.array([s.kind for s in samples])
+    out: dict[str, Any] = {"n": len(samples)}
+    for name, mask in [("all", np.ones(len(samples), bool))] + [(k, kinds == k) for k in ("stretch", "cross", "insert")]:
+        if mask.any():
+            out[name] = {
+                "n": int(mask.sum()),
+                "pick_mean": round(float(e_pick[mask].mean()), 2),
+                "pick_p90": round(float(np.percentile(e_pick[mask], 90)), 2),
+                "place_mean": round(float(e_place[mask].mean()), 2),
+                "place_p90": round(float(np.percentile(e_place[mask], 90)), 2),
+            }
+    return out
+
+
+def sha256_file(path: str | Path) -> str:
+    """Hex SHA-256 of a file."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+# --------------------------------------------------------------------- loop
+def train_primitives(
+    data_dir: str | Path,
+    out_dir: str | Path,
+    *,
+    model: str = "heatmap",
+    epochs: int = 40,
+    batch_size: int = 32,
+    lr: float = 2e-3,
+    seed: int = 0,
+    resume: bool = True,
+    progress: bool = True,
+    threads: int = 2,
+    command: str | None = None,
+) -> dict[str, Any]:
+    """Train one primitive network on a demonstration folder (module doc).
+
+    Args:
+        data_dir: dataset folder written by the annotator.
+        out_dir: where the checkpoint and the final weights go.
+        model: ``"heatmap"`` or ``"regression"``.
+        epochs, batch_size, lr: optimisation (AdamW, cosine learning-rate decay).
+        seed: split, initialisation and augmentation seed.
+        resume: continue from ``out_dir/checkpoint.pt`` when its config matches.
+        progress: tqdm progress bar.
+        threads: torch CPU threads.
+        command: the command line to record (default ``sys.argv``).
+
+    Returns:
+        The weights' JSON description (also written to ``out_dir/<model>.json``).
+
+    Raises:
+        PrimitiveError: unknown model, or no usable demonstrations.
+    """
+    from tqdm import tqdm
+
+    if model not in MODEL_KWARGS:
+        raise PrimitiveError(f"unknown model {model!r}; use heatmap or regression")
+    cfg = TrainConfig(model=model, epochs=epochs, batch_size=batch_size, lr=lr, seed=seed, threads=threads)
+    torch.set_num_threads(max(1, threads))
+    meta = read_meta(data_dir)
+    demos = load_dataset(data_dir, valid_only=True)
+    if len(demos) < 2:
+        raise PrimitiveError(f"{data_dir}: {len(demos)} valid demonstrations; need at least 2")
+    val_seeds = split_seeds([d.seed for d in demos], cfg.val_fraction, seed)
+    train = [demo_to_sample(d) for d in demos if d.seed not in val_seeds]
+    val = [demo_to_sample(d) for d in demos if d.seed in val_seeds]
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    torch.manual_seed(seed)  # torch's generator: initialisation and shuffling of this run only
+    net = build_model(model, len(CHANNELS), **MODEL_KWARGS[model])
+    opt = torch.optim.AdamW(net.parameters(), lr=lr, weight_decay=cfg.weight_decay)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=max(epochs, 1))
+    ckpt_path = out / "checkpoint.pt"
+    start_epoch, history = 0, []
+    if resume and ckpt_path.is_file():
+        ck = torch.load(ckpt_path, map_location="cpu", weights_only=False)
+        if ck.get("config") == asdict(cfg):
+            net.load_state_dict(ck["model"])
+            opt.load_state_dict(ck["optimizer"])
+            sched.load_state_dict(ck["scheduler"])
+            start_epoch, history = int(ck["epoch"]), list(ck["history"])
+    aug = AugmentConfig()
+    t0 = time.perf_counter()
+    bar = tqdm(range(start_epoch, epochs), desc=f"train {model}", disable=not progress, unit="epoch")
+    for epoch in bar:
+        rng = np.random.default_rng([seed, epoch])
+        net.train()
+        order = rng.permutation(len(train))
+        total, count = 0.0, 0
+        for i in range(0, len(order), batch_size):
+            batch = [random_augment(train[j], rng, aug) for j in order[i : i + batch_size]]
+            x, y = _batch(batch, cfg)
+            loss = _loss(net, x, y, cfg)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            total += loss.item() * len(batch)
+            count += len(batch)
+        sched.step()
+        entry: dict[str, Any] = {"epoch": epoch + 1, "train_loss": total / max(count, 1)}
+        if val and (epoch + 1 == epochs or (epoch + 1) % 5 == 0):
+            err = errors_cm(net, val, cfg)["all"]
+            entry.update(val_pick_cm=err["pick_mean"], val_place_cm=err["place_mean"])
+        history.append(entry)
+        bar.set_postfix({k: round(v, 3) for k, v in entry.items() if k != "epoch"})
+        torch.save(
+            {"config": asdict(cfg), "model": net.state_dict(), "optimizer": opt.state_dict(),
+             "scheduler": sched.state_dict(), "epoch": epoch + 1, "history": history},
+            ckpt_path,
+        )
+    bar.close()
+    weights = out / f"{model}.pt"
+    torch.save({k: v.float() for k, v in net.state_dict().items()}, weights)
+    kinds = [d.kind for d in demos]
+    desc = {
+        "format_version": WEIGHTS_FORMAT_VERSION,
+        "architecture": model,
+        "model_kwargs": MODEL_KWARGS[model],
+        "in_channels": len(CHANNELS),
+        "canvas": {"size": cfg.size, "extent": cfg.extent, "channels": list(CHANNELS)},
+        "train_config": asdict(cfg),
+        "data": {
+            "folder": str(data_dir),
+            "annotator": meta.get("annotator"),
+            "demonstrations": {k: kinds.count(k) for k in ("stretch", "cross", "insert")},
+            "train": len(train),
+            "val": len(val),
+            "val_seeds": sorted(val_seeds),
+        },
+        "command": command if command is not None else " ".join(sys.argv),
+        "val_errors_cm": errors_cm(net, val, cfg) if val else {},
+        "train_errors_cm": errors_cm(net, train, cfg),
+        "history": history,
+        "wall_time_s": round(time.perf_counter() - t0, 1),
+        "far_off": {"min_peak": FAR_OFF_MIN_PEAK, "max_pick_distance": FAR_OFF_DISTANCE},
+        "weights_file": weights.name,
+        "sha256": sha256_file(weights),
+    }
+    (out / f"{model}.json").write_text(json.dumps(desc, indent=2))
+    return desc
+
+
+FAR_OFF_MIN_PEAK = 0.01
+"""A heatmap whose peak pixel probability is below this is flat: far-off prediction (mode C).
+A sharp prediction (the sigma = 1 px label) has a peak near 0.16; a uniform 64 x 64 map 2.4e-4."""
+FAR_OFF_DISTANCE = 0.03
+"""A predicted pick farther than this from the cable (m) is a far-off prediction."""
+
+__all__ = [
+    "TrainConfig",
+    "train_primitives",
+    "heatmap_target",
+    "heatmap_loss",
+    "decode_heatmaps",
+    "decode_regression",
+    "demo_to_sample",
+    "sample_canvas",
+    "errors_cm",
+    "sha256_file",
+]

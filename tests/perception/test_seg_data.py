@@ -1,0 +1,97 @@
+"""Segmentation data set format: writers, colour-filter labelling, reproducible data set."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from cableroute.errors import PerceptionError
+from cableroute.perception.color_filter import RED_ROPE
+from cableroute.perception.seg_data import (
+    FORMAT_VERSION,
+    SegmentationDataset,
+    frame_indices,
+    generate_synthetic,
+    masks_from_frames,
+    read_depth,
+    read_mask,
+    read_meta,
+    read_rgb,
+    synthetic_frame,
+    write_frame,
+    write_meta,
+)
+
+
+def test_write_frame_round_trip(tmp_path) -> None:
+    rng = np.random.default_rng(0)
+    rgb = rng.integers(0, 256, (30, 40, 3), dtype=np.uint8)
+    depth = rng.uniform(0.5, 1.2, (30, 40)).astype(np.float32)
+    depth[0, 0] = np.nan
+    gt = rng.random((30, 40)) > 0.5
+    write_frame(tmp_path, 7, rgb, depth, gt_mask=gt)
+    assert np.array_equal(read_rgb(tmp_path / "frames" / "000007.png"), rgb)
+    assert np.array_equal(read_mask(tmp_path / "gt_masks" / "000007.png"), gt)
+    d = read_depth(tmp_path, 7)
+    assert np.isnan(d[0, 0])
+    assert np.allclose(d[1:], depth[1:], atol=0.0006)  # stored in whole millimetres
+    meta = write_meta(tmp_path, source="simulator", seeds={"episode": 3}, scenario="demo")
+    assert meta["counts"] == {"frames": 1, "masks": 0, "depth": 1, "gt_masks": 1}
+    assert read_meta(tmp_path)["scenario"] == "demo"
+    assert read_meta(tmp_path)["frame_size"] == [30, 40]
+    with pytest.raises(PerceptionError):
+        write_frame(tmp_path, 8, rgb.astype(np.float32))
+
+
+def test_masks_from_user_frames(tmp_path) -> None:
+    # A user's own recording: frames only, no meta.json yet.
+    gts = {}
+    for i in range(3):
+        rgb, gt = synthetic_frame(np.random.default_rng(i), (120, 160), radius_px=4.0)
+        write_frame(tmp_path, i, rgb)
+        gts[i] = gt
+    blank = np.full((120, 160, 3), 128, np.uint8)
+    write_frame(tmp_path, 3, blank)  # no cable visible: gets no mask
+    n = masks_from_frames(tmp_path, RED_ROPE)
+    assert n == 3
+    assert frame_indices(tmp_path, "masks") == [0, 1, 2]
+    meta = read_meta(tmp_path)
+    assert meta["source"] == "user-frames" and meta["format_version"] == FORMAT_VERSION
+    assert meta["color_filter"]["thresholds"] == RED_ROPE.to_dict()
+    for i, gt in gts.items():
+        m = read_mask(tmp_path / "masks" / f"{i:06d}.png")
+        assert np.logical_and(m, gt).sum() / np.logical_or(m, gt).sum() > 0.8
+    with pytest.raises(PerceptionError):
+        masks_from_frames(tmp_path / "empty")
+
+
+def test_meta_version_checked(tmp_path) -> None:
+    (tmp_path / "meta.json").write_text(json.dumps({"format_version": 99}))
+    with pytest.raises(PerceptionError, match="format_version"):
+        read_meta(tmp_path)
+    with pytest.raises(PerceptionError):
+        read_meta(tmp_path / "missing")
+
+
+def test_dataset_is_reproducible_per_epoch(tmp_path) -> None:
+    generate_synthetic(tmp_path, 4, seed=1, shape=(72, 96))
+    # The colour filter, not the drawn mask, labels the training masks.
+    assert read_meta(tmp_path)["counts"]["masks"] == 4
+    ds = SegmentationDataset(tmp_path, image_size=(48, 64), seed=5)
+    x0, y0 = ds[1]
+    assert x0.shape == (3, 48, 64) and y0.shape == (1, 48, 64)
+    assert 0.0 <= float(x0.min()) and float(x0.max()) <= 1.0
+    assert set(np.unique(y0.numpy())) <= {0.0, 1.0}
+    x1, y1 = ds[1]
+    assert np.array_equal(x0.numpy(), x1.numpy()) and np.array_equal(y0.numpy(), y1.numpy())
+    ds.set_epoch(1)
+    assert not np.array_equal(ds[1][0].numpy(), x0.numpy())
+    ds.set_epoch(0)
+    fresh = SegmentationDataset(tmp_path, image_size=(48, 64), seed=5)
+    assert np.array_equal(fresh[1][0].numpy(), x0.numpy())
+    plain = SegmentationDataset(tmp_path, [0, 2], image_size=(48, 64), augment=False)
+    assert len(plain) == 2
+    with pytest.raises(PerceptionError):
+        SegmentationDataset(tmp_path, [9])

@@ -1,0 +1,52 @@
+"""U-Net: output shapes for any input size, gradients, rebuild from its config."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from cableroute.perception.unet import UNet, build_unet
+
+
+@pytest.fixture(autouse=True)
+def one_thread():
+    # Two OpenMP threads on a busy 2-core machine are many times slower than one.
+    old = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(old)
+
+
+@pytest.mark.parametrize("hw", [(64, 96), (50, 70), (120, 160)])
+def test_forward_shape(hw: tuple[int, int]) -> None:
+    net = UNet(base=4, depth=3).eval()
+    with torch.inference_mode():
+        y = net(torch.rand(2, 3, *hw))
+    assert y.shape == (2, 1, *hw)
+    assert torch.isfinite(y).all()
+
+
+def test_default_size_is_small() -> None:
+    n = sum(p.numel() for p in UNet().parameters())
+    assert 50_000 < n < 1_000_000  # base 8, depth 4: ~0.5 M parameters, ~2 MB of weights
+
+
+def test_gradients_reach_every_parameter() -> None:
+    net = UNet(base=4, depth=2)
+    net(torch.rand(1, 3, 32, 32)).mean().backward()
+    assert all(p.grad is not None and torch.isfinite(p.grad).all() for p in net.parameters())
+
+
+def test_rebuild_from_arch_config() -> None:
+    with torch.random.fork_rng():
+        torch.manual_seed(0)
+        net = UNet(base=4, depth=2).eval()
+    copy = build_unet(net.arch_config()).eval()
+    copy.load_state_dict(net.state_dict())
+    x = torch.rand(1, 3, 40, 56)
+    with torch.inference_mode():
+        assert torch.equal(net(x), copy(x))
+    with pytest.raises(ValueError):
+        build_unet({"name": "ResNet", "base": 4, "depth": 2})
+    with pytest.raises(ValueError):
+        UNet(depth=0)

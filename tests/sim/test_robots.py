@@ -1,0 +1,91 @@
+from __future__ import annotations
+
+import numpy as np
+
+from cableroute.scenario import FixtureSpec
+from cableroute.sim import CableWorld, make_robots
+from cableroute.spatial import spatial_state
+from tests.conftest import straight_scenario
+
+
+def test_grasp_holds_cable_during_transport_and_releases(one_post_scenario):
+    w = CableWorld(one_post_scenario)
+    r0, _ = make_robots(w)
+    grasp = r0.pick(0.2, 0.0, 0.0)
+    assert grasp.success and r0.holding
+    k = grasp.vertex
+    # lifted: the held vertex is at the gripper, well above the table
+    v = w.cable_vertices()[k]
+    assert v[2] > 0.07
+    assert np.linalg.norm(v[:2] - r0.position[:2]) < 0.015
+    # transported sideways at lift height: it follows the gripper
+    r0.move([[0.15, 0.15, r0.limits.lift_height]])
+    v = w.cable_vertices()[k]
+    assert np.linalg.norm(v - r0.position) < 0.015
+    r0.place(0.15, 0.15)
+    r0.release()
+    assert not r0.holding
+    w.run(0.5)
+    v = w.cable_vertices()[k]
+    assert abs(v[2] - one_post_scenario.cable.radius) < 3e-3  # back on the table
+    assert np.linalg.norm(v[:2] - [0.15, 0.15]) < 0.03  # where it was placed
+    assert np.linalg.norm(r0.position - r0.home) < 1e-6  # gripper went home
+
+
+def test_grasp_does_not_teleport_or_tear_the_cable(one_post_scenario):
+    w = CableWorld(one_post_scenario)
+    r0, _ = make_robots(w)
+    w.monitor.reset()
+    # 1.5 cm off the cable: still within jaw reach, the cable is pulled into the jaws smoothly
+    assert r0.pick(0.1, 0.015, 0.0).success
+    reading = w.reading()
+    assert reading.max_edge_strain < 0.06
+    assert w.cable_vertex_speeds().max() < 1.0
+
+
+def test_failed_grasp_is_reported_and_robot_stays_free(one_post_scenario):
+    w = CableWorld(one_post_scenario)
+    r0, _ = make_robots(w)
+    before = w.cable_vertices().copy()
+    result = r0.pick(0.0, 0.2, 0.0)
+    assert not result.success
+    assert "no cable within" in result.message
+    assert not r0.holding
+    np.testing.assert_allclose(w.cable_vertices(), before, atol=2e-3)
+    # the clamped first edge cannot be picked
+    assert not r0.pick(-0.375, 0.0, 0.0).success
+
+
+def test_cable_pushed_against_post_bends_around_it():
+    post = FixtureSpec("P", "single", (0.05, 0.05), (1,), post_radius=0.01)
+    sc = straight_scenario(post)
+    w = CableWorld(sc)
+    r0, r1 = make_robots(w)
+    # hold on both sides of the post and push the middle of the cable into it (+y)
+    assert r0.pick(-0.10, 0.0, 0.0).success
+    r0.place(-0.10, 0.0)
+    assert r1.pick(0.20, 0.0, 0.0).success
+    r1.place(0.20, 0.12)
+    nodes = w.cable_nodes(200)
+    state = spatial_state(nodes, w.fixture_positions())
+    assert state.signs[0] == 1  # the post is still left of the cable: no pass-through
+    # the cable wraps the post: it touches it (distance ~ radii) without penetrating
+    gap = abs(state.signed_distance[0])
+    assert gap > 0.01 + sc.cable.radius - 0.003
+    assert gap < 0.01 + sc.cable.radius + 0.01
+    assert w.reading().max_fixture_force > 0.05  # there is contact force on the post
+
+
+def test_cross_over_post_with_holder_flips_side(one_post_scenario):
+    w = CableWorld(one_post_scenario)
+    r0, r1 = make_robots(w)
+    fixtures = w.fixture_positions()
+    assert spatial_state(w.cable_nodes(), fixtures).signs[0] == 1
+    assert r0.pick(-0.1, 0.0, 0.0).success
+    r0.place(-0.1, 0.0)
+    r0.hold()
+    assert r1.pick(0.1, 0.0, 0.0).success
+    r1.place(0.08, 0.08)
+    r1.release()
+    r0.release()
+    assert spatial_state(w.cable_nodes(), fixtures).signs[0] == -1

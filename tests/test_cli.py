@@ -1,0 +1,45 @@
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from cableroute.cli.main import main
+
+
+def test_plan_prints_steps(capsys):
+    assert main(["plan", "default"]) == 0
+    out = capsys.readouterr().out
+    assert "plan (" in out and "cross" in out
+
+
+def test_scenarios_lists_shipped(capsys):
+    assert main(["scenarios"]) == 0
+    out = capsys.readouterr().out
+    for name in ("default", "paper-1", "paper-4"):
+        assert name in out
+
+
+def test_bad_scenario_file_exits_2_with_one_line(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("format_version = 1\nname = 'x'\n[cable]\npreset = 'nope'\n")
+    assert main(["plan", str(bad)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "bad.toml" in err[0] and "Traceback" not in err[0]
+
+
+def test_scene_writes_png(tmp_path, capsys):
+    out = tmp_path / "scene.png"
+    assert main(["scene", "paper-2", "--out", str(out)]) == 0
+    assert out.stat().st_size > 10_000
+
+
+@pytest.mark.slow
+def test_route_writes_json_record(tmp_path):
+    path = tmp_path / "ep.json"
+    code = main(["route", "default", "--policy", "rule", "--seed", "1", "--json", str(path),
+                 "--video", str(tmp_path / "ep.gif")])
+    rec = json.loads(path.read_text())
+    assert code == (0 if rec["success"] else 1)
+    assert rec["policy"] == "rule" and rec["seed"] == 1 and rec["format_version"] == 1
+    assert (tmp_path / "ep.gif").stat().st_size > 10_000

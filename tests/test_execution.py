@@ -1,0 +1,86 @@
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from cableroute.evaluation.episode import run_episode
+from cableroute.execution import ExecutionConfig, Executor
+from cableroute.planning import plan_route
+from cableroute.primitives.rule import RulePolicy
+from cableroute.scenario import FixtureSpec
+from cableroute.sim import CableWorld, make_robots
+from cableroute.sim.sources import GroundTruthSource
+from cableroute.spatial import spatial_state
+from tests.conftest import straight_scenario
+
+
+def make_executor(world, **config):
+    robots = make_robots(world)
+    return Executor(
+        robots, GroundTruthSource(world), world.fixture_points, RulePolicy(), ExecutionConfig(**config),
+        truth=GroundTruthSource(world), settle=world.run, monitor=world.reading,
+        monitor_reset=world.monitor.reset, cable_radius=world.scenario.cable.radius,
+    )
+
+
+def test_one_rule_cross_flips_exactly_the_targeted_fixture():
+    sc = straight_scenario(
+        FixtureSpec("A", "single", (-0.05, 0.04), (-1,)),
+        FixtureSpec("B", "single", (0.25, -0.05), (-1,)),
+    )
+    world = CableWorld(sc)
+    ex = make_executor(world)
+    start = spatial_state(world.cable_nodes(), world.fixture_positions()).signs
+    assert tuple(start) == (1, -1)
+    plan = plan_route(start, sc.goal_signs(), world.fixture_points)
+    assert len(plan) == 1 and plan.steps[0].fixture == "A"
+    from cableroute.execution import EpisodeRecord
+
+    rec = ex.run_step(plan.steps[0], EpisodeRecord("t", "rule", "ground_truth", False, [-1, -1], ["A", "B"]))
+    after = spatial_state(world.cable_nodes(), world.fixture_positions()).signs
+    assert tuple(after) == (-1, -1)  # A flipped, B untouched
+    assert rec.reached and rec.failure_mode is None
+    assert rec.state_after == [-1, -1] and rec.observed_after == [-1, -1]
+    assert [a["kind"] for a in rec.actions] == ["stretch", "cross"]
+    assert [a["robot"] for a in rec.actions] == [0, 1]
+    assert all(g["success"] for g in rec.grasps)
+    assert not any(r.holding for r in ex.robots)  # both released
+
+
+@pytest.mark.slow
+def test_end_to_end_episode_record_matches_ground_truth(tmp_path):
+    out = run_episode("paper-1", "rule", seed=None, picture=tmp_path / "final.png")
+    rec = out.record
+    world_state = rec.final_state
+    # the record's final state is the ground-truth spatial state of its final nodes
+    nodes = np.array(rec.final_nodes)
+    from cableroute.scenario import load_scenario
+
+    sc = load_scenario("paper-1")
+    truth = spatial_state(nodes, sc.fixture_positions(), cable_radius=sc.cable.radius).signs
+    assert world_state == [int(v) for v in truth]
+    assert rec.success == (world_state == rec.goal)
+    assert len(rec.plan) == 3 and len(rec.steps) >= 1
+    for step in rec.steps:
+        assert step["step"]["fixture"] if isinstance(step, dict) else step.step["fixture"]
+    assert rec.steps[0].state_before == rec.initial_state
+    for a, b in zip(rec.steps, rec.steps[1:]):
+        assert b.state_before == a.state_after  # consecutive steps chain
+    assert rec.sim_time > 5.0 and rec.wall_time > 0.0
+    json.dumps(rec.to_dict())  # serialisable
+    assert out.picture is not None and out.picture.stat().st_size > 10_000
+
+
+def test_impossible_goal_is_flagged_not_raised():
+    far = FixtureSpec("F", "single", (0.45, 0.35), (1,))
+    sc = straight_scenario(far)
+    world = CableWorld(sc)
+    ex = make_executor(world)
+    ex.cable_length = 0.3  # pretend a short cable: the goal route is longer than the cable
+    ex.fixed_end_xy = (-0.38, 0.0)
+    from cableroute.execution import EpisodeRecord
+
+    rec = ex.run(EpisodeRecord("t", "rule", "ground_truth", False, [1], ["F"]))
+    assert not rec.success and "PlanningError" in rec.error
