@@ -32,7 +32,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=300)
     ap.add_argument("--epochs", type=int, default=6)
-    ap.add_argument("--batch-size", type=int, default=8)
+    ap.add_argument("--batch-size", type=int, default=4)
     ap.add_argument("--image-size", type=int, nargs=2, default=(240, 320), metavar=("H", "W"))
     ap.add_argument("--base", type=int, default=8)
     ap.add_argument("--depth", type=int, default=4)

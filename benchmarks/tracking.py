@@ -18,17 +18,22 @@ Input (``--sequence FILE.npz``, format_version 1):
     cable_length  () optional, m; default the length of ``nodes_gt[0]``.
     axis_offset   () optional, m: centre line below the visible surface's centroid (see
                   ``CableTracker.axis_offset``); default 0.
+    anchors_index (T, K) int, optional: node held by each gripper per frame (-1: none).
+    anchors_pos   (T, K, 3) float, optional: the held nodes' positions (gripper), m; used only
+                  with ``--anchors``.
     format_version () int, 1.
 
 Without ``--sequence`` a synthetic sequence is generated (seeded): an 0.8 m cable clamped at one
 end whose curvature modes change smoothly, 2000 points per frame on the visible top half of a
 6 mm tube with 1 mm noise, and a 4 cm gripper-sized disc occluding the points around a cable
-point that moves along the cable. ``--occlusion both`` (default) runs it with and without the
-occluder; the headline figures are those of the occluded run.
+point that moves along the cable, where the cable also bends locally (as under a gripper).
+``--occlusion both`` (default) runs it with and without the occluder; the headline figures are
+those of the occluded run. ``--anchors`` adds a tracker run that is told the held node and its
+position each frame (what a robot knows about its own grasp); the headline stays anchor-free.
 
 Examples:
     .venv/bin/python benchmarks/tracking.py
-    .venv/bin/python benchmarks/tracking.py --frames 300 --seed 3 --occlusion on
+    .venv/bin/python benchmarks/tracking.py --frames 300 --seed 3 --occlusion on --anchors
     .venv/bin/python benchmarks/tracking.py --sequence runs/sim_sequence.npz
 """
 
@@ -60,6 +65,7 @@ class Sequence:
     cable_length: float
     axis_offset: float
     name: str
+    anchors: list[dict[int, NDArray[np.float64]]] | None = None
 
 
 def load_sequence(path: Path) -> Sequence:
@@ -83,20 +89,34 @@ def load_sequence(path: Path) -> Sequence:
             else float(polyline_lengths(nodes_gt[0])[-1])
         )
         offset = float(f["axis_offset"]) if "axis_offset" in keys else 0.0
+        anchors = None
+        if "anchors_index" in keys:
+            idx = np.asarray(f["anchors_index"], dtype=np.int64).reshape(len(nodes_gt), -1)
+            pos = np.asarray(f["anchors_pos"], dtype=np.float64).reshape(idx.shape + (3,))
+            anchors = [
+                {int(i): p for i, p in zip(ii, pp, strict=True) if i >= 0}
+                for ii, pp in zip(idx, pos, strict=True)
+            ]
     if points is None:  # object array of per-frame points
         with np.load(path, allow_pickle=True) as f:
             points = [np.asarray(p, dtype=np.float64).reshape(-1, 3) for p in f["points"]]
     if len(points) != len(nodes_gt):
         raise SystemExit(f"{path}: {len(points)} point frames but {len(nodes_gt)} nodes_gt frames")
-    return Sequence(points, nodes_gt, fixed_end, length, offset, str(path))
+    return Sequence(points, nodes_gt, fixed_end, length, offset, str(path), anchors)
 
 
 def synthetic_sequence(frames: int, seed: int, occluded: bool, n_points: int) -> Sequence:
     rng = np.random.default_rng(seed)
     radius = 0.006
-    points, nodes, _ = deforming_sequence(
+    points, nodes, occluder = deforming_sequence(
         frames, rng, n_points=n_points, occluder_radius=0.04 if occluded else None, radius=radius
     )
+    anchors = None
+    if occluded:  # the gripper holds the node under the occluder, at a known position
+        anchors = []
+        for gt, c in zip(nodes, occluder, strict=True):
+            j = int(np.argmin(np.linalg.norm(gt[:, :2] - c, axis=1)))
+            anchors.append({j: gt[j]})
     return Sequence(
         points,
         nodes,
@@ -104,6 +124,7 @@ def synthetic_sequence(frames: int, seed: int, occluded: bool, n_points: int) ->
         0.8,
         2.0 / np.pi * radius,  # centroid height of the visible top half of the tube
         f"synthetic seed={seed} {'occluded' if occluded else 'unoccluded'}",
+        anchors,
     )
 
 
@@ -119,7 +140,7 @@ def frame_errors(est: NDArray[np.float64], gt: NDArray[np.float64]) -> tuple[NDA
     return node, frame
 
 
-def run_tracker(seq: Sequence, args: argparse.Namespace) -> dict:
+def run_tracker(seq: Sequence, args: argparse.Namespace, use_anchors: bool = False) -> dict:
     tracker = CableTracker(
         fixed_end=seq.fixed_end,
         cable_length=seq.cable_length,
@@ -133,7 +154,8 @@ def run_tracker(seq: Sequence, args: argparse.Namespace) -> dict:
     est, times, iters, reinit, lost = [], [], [], 0, 0
     for k, pts in enumerate(seq.points):
         t0 = time.perf_counter()
-        r = tracker.update(pts)
+        anchors = seq.anchors[k] if use_anchors and seq.anchors and k > 0 else None
+        r = tracker.update(pts, anchors=anchors)
         dt = time.perf_counter() - t0
         if k == 0:
             init_ms = dt * 1e3
@@ -146,8 +168,12 @@ def run_tracker(seq: Sequence, args: argparse.Namespace) -> dict:
             lost += r.lost
         est.append(r.nodes)
     return dict(
-        est=np.asarray(est), times=np.asarray(times), init_ms=init_ms,
-        iters=float(np.mean(iters)), reinit=reinit, lost=lost,
+        est=np.asarray(est),
+        times=np.asarray(times),
+        init_ms=init_ms,
+        iters=float(np.mean(iters)),
+        reinit=reinit,
+        lost=lost,
     )
 
 
@@ -160,8 +186,13 @@ def run_pycpd(seq: Sequence, init: NDArray[np.float64], args: argparse.Namespace
     for pts in seq.points[1:]:
         t0 = time.perf_counter()
         reg = DeformableRegistration(
-            X=np.ascontiguousarray(pts - offset), Y=prev.copy(), alpha=args.lam, beta=args.beta,
-            w=args.w, max_iterations=args.pycpd_max_iter, tolerance=args.pycpd_tol,
+            X=np.ascontiguousarray(pts - offset),
+            Y=prev.copy(),
+            alpha=args.lam,
+            beta=args.beta,
+            w=args.w,
+            max_iterations=args.pycpd_max_iter,
+            tolerance=args.pycpd_tol,
         )
         ty, _ = reg.register()
         prev = equalize_spacing(ty)
@@ -205,6 +236,12 @@ def evaluate(seq: Sequence, args: argparse.Namespace) -> dict:
     )
     t_out = report("tracker", tr["est"], gt, tr["times"])
     result = dict(tracker=t_out)
+    if args.anchors and seq.anchors is not None:
+        ta = run_tracker(seq, args, use_anchors=True)
+        print(
+            f"  tracker with gripper anchors: re-initialisations {ta['reinit']}, lost {ta['lost']}"
+        )
+        result["anchored"] = report("+anchors", ta["est"], gt, ta["times"])
     if not args.no_pycpd:
         pc = run_pycpd(seq, tr["est"][0], args)
         print(f"  pycpd: iterations/frame {pc['iters']:.1f}")
@@ -215,21 +252,28 @@ def evaluate(seq: Sequence, args: argparse.Namespace) -> dict:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     ap.add_argument("--sequence", type=Path, help="recorded sequence (.npz); default: synthetic")
     ap.add_argument("--frames", type=int, default=150, help="synthetic frames")
     ap.add_argument("--points", type=int, default=2000, help="synthetic points per frame")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--occlusion", choices=["on", "off", "both"], default="both")
-    ap.add_argument("--beta", type=float, default=0.08)
-    ap.add_argument("--lam", type=float, default=1.0)
+    ap.add_argument("--beta", type=float, default=0.1)
+    ap.add_argument("--lam", type=float, default=1000.0)
     ap.add_argument("--w", type=float, default=0.1)
-    ap.add_argument("--mu", type=float, default=0.0)
+    ap.add_argument("--mu", type=float, default=0.5)
     ap.add_argument("--pycpd-max-iter", type=int, default=100)
     ap.add_argument("--pycpd-tol", type=float, default=1e-9, help="pycpd's sigma2 tolerance, m^2")
     ap.add_argument("--no-pycpd", action="store_true")
+    ap.add_argument(
+        "--anchors", action="store_true", help="also run the tracker with the grippers' anchors"
+    )
     args = ap.parse_args()
-    threads = os.environ.get("OPENBLAS_NUM_THREADS") or os.environ.get("OMP_NUM_THREADS") or "default"
+    threads = (
+        os.environ.get("OPENBLAS_NUM_THREADS") or os.environ.get("OMP_NUM_THREADS") or "default"
+    )
     print(f"cpu cores {os.cpu_count()}, BLAS threads {threads}")
 
     if args.sequence is not None:
@@ -246,11 +290,15 @@ def main() -> None:
     if "pycpd" in head:
         p = head["pycpd"]
         line += f" pycpd_fps={p['fps']:.2f} speedup={p['ms'] / t['ms']:.1f}"
-    line += f" rms_mm={t['rms_mm']:.2f} max_mm={t['max_mm']:.1f} frame_err_mm={t['frame_err_mm']:.2f}"
+    line += (
+        f" rms_mm={t['rms_mm']:.2f} max_mm={t['max_mm']:.1f} frame_err_mm={t['frame_err_mm']:.2f}"
+    )
     if "pycpd" in head:
         line += f" pycpd_rms_mm={head['pycpd']['rms_mm']:.2f}"
     if args.sequence is None and args.occlusion == "both":
         line += f" rms_unoccluded_mm={runs[1]['tracker']['rms_mm']:.2f}"
+    if "anchored" in head:
+        line += f" rms_anchored_mm={head['anchored']['rms_mm']:.2f}"
     print(line)
 
 

@@ -199,3 +199,21 @@ def test_eval_cli_one_real_trial_then_resume(tmp_path, capsys):
         len(read_results(out).rows) == 1
         and len((out / "results.jsonl").read_text().splitlines()) == 1
     )
+
+
+def test_eval_cli_throughput_line(monkeypatch, capsys):
+    import cableroute.evaluation.harness as harness
+
+    seen = {}
+
+    def fake_measure(counts, *, specs, backend):
+        seen["n"], seen["counts"] = len(specs), tuple(counts)
+        return {1: 10.0, 2: 18.0}
+
+    monkeypatch.setattr(harness, "measure_throughput", fake_measure)
+    assert eval_cli.run(_parse(eval_cli, ["--throughput"])) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert seen == {"n": 8, "counts": (1, 2)}
+    assert (
+        out[-1] == "episodes=8 episodes_per_min_1w=10.00 episodes_per_min_2w=18.00 speedup_2w=1.80"
+    )

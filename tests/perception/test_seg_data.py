@@ -95,3 +95,27 @@ def test_dataset_is_reproducible_per_epoch(tmp_path) -> None:
     assert len(plain) == 2
     with pytest.raises(PerceptionError):
         SegmentationDataset(tmp_path, [9])
+
+
+def test_score_segmenter_against_ground_truth(tmp_path) -> None:
+    from cableroute.perception.seg_data import score_segmenter
+
+    generate_synthetic(tmp_path, 3, seed=2, shape=(120, 160))
+
+    class Perfect:
+        def __init__(self, folder):
+            self.folder = folder
+
+        def predict(self, rgb):
+            for i in frame_indices(self.folder, "gt_masks"):
+                if np.array_equal(read_rgb(self.folder / "frames" / f"{i:06d}.png"), rgb):
+                    return read_mask(self.folder / "gt_masks" / f"{i:06d}.png")
+            raise AssertionError
+
+    class Empty:
+        def predict(self, rgb):
+            return np.zeros(rgb.shape[:2], bool)
+
+    assert score_segmenter(Perfect(tmp_path), tmp_path).mean_iou == 1.0
+    s = score_segmenter(Empty(), tmp_path, reference="masks")
+    assert s.dataset_iou == 0.0 and len(s.per_frame) == 3

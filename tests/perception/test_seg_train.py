@@ -22,9 +22,7 @@ from cableroute.perception.seg_train import (
 )
 from cableroute.perception.segmenter import ColorFilterSegmenter, Segmenter, load_packaged
 
-TINY = dict(
-    batch_size=4, lr=1e-2, image_size=(48, 64), base=4, depth=2, progress=False, threads=1
-)
+TINY = dict(batch_size=4, lr=1e-2, image_size=(48, 64), base=4, depth=2, progress=False, threads=1)
 
 
 @pytest.fixture(scope="module")

@@ -50,3 +50,12 @@ def test_rebuild_from_arch_config() -> None:
         build_unet({"name": "ResNet", "base": 4, "depth": 2})
     with pytest.raises(ValueError):
         UNet(depth=0)
+
+
+def test_output_starts_at_cable_prior() -> None:
+    with torch.random.fork_rng():
+        torch.manual_seed(0)
+        net = UNet(base=4, depth=2).eval()
+    with torch.inference_mode():
+        p = torch.sigmoid(net(torch.rand(2, 3, 32, 48)))
+    assert 0.005 < float(p.mean()) < 0.1

@@ -16,6 +16,7 @@ from cableroute.primitives.learned.train import (
 )
 
 C = len(CHANNELS)
+torch.set_num_threads(1)  # tiny nets: threads only fight over a shared CPU
 
 
 def test_shapes_and_size():
@@ -50,18 +51,20 @@ def test_heatmap_target_and_decoding():
 def test_heatmap_net_overfits_one_batch():
     torch.manual_seed(0)
     net = HeatmapNet(C, width=8)
-    x = torch.rand(4, C, 32, 32)
+    x = torch.rand(4, C, 16, 16)
     y = torch.from_numpy(
-        np.stack([np.stack([heatmap_target(p, 32, 1.0), heatmap_target(-p, 32, 1.0)]) for p in np.random.default_rng(0).uniform(-0.4, 0.4, (4, 2))])
+        np.stack([np.stack([heatmap_target(p, 16, 1.0), heatmap_target(-p, 16, 1.0)]) for p in np.random.default_rng(0).uniform(-0.4, 0.4, (4, 2))])
     )
-    opt = torch.optim.Adam(net.parameters(), lr=1e-2)
-    first = float(heatmap_loss(net(x), y))
-    for _ in range(60):
+    opt = torch.optim.Adam(net.parameters(), lr=3e-3)
+    first = heatmap_loss(net(x), y).item()
+    for _ in range(80):
         loss = heatmap_loss(net(x), y)
         opt.zero_grad()
         loss.backward()
         opt.step()
-    assert float(loss) < 0.5 * first
+    # cross-entropy = entropy of the label + KL: the KL part must nearly vanish
+    ent = float(-(y * torch.log(y.clamp_min(1e-30))).sum((2, 3)).mean())
+    assert loss.item() - ent < 0.2 * (first - ent)
 
 
 def test_split_keeps_seeds_together():

@@ -7,6 +7,8 @@ Examples::
     cableroute plan paper-2
     cableroute route paper-1 --policy rule --seed 3 --video out/ep.mp4 --json out/ep.json
     cableroute scenarios                  # list the shipped scenarios
+    cableroute eval table1 --out out/eval-table1   # the paper's Table I (resumable)
+    cableroute report out/eval-table1/results.jsonl --out out/report
 """
 
 from __future__ import annotations
@@ -23,6 +25,10 @@ COMMANDS = {
     "plan": "cableroute.cli.plan",
     "route": "cableroute.cli.route",
     "scenarios": "cableroute.cli.scenarios",
+    "eval": "cableroute.cli.eval",
+    "report": "cableroute.cli.report",
+    "train": "cableroute.cli.train",
+    "annotate": "cableroute.cli.annotate",
 }
 
 

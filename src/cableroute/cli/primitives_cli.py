@@ -76,7 +76,7 @@ def add_train_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--batch-size", type=int, default=32)
     p.add_argument("--lr", type=float, default=2e-3)
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--threads", type=int, default=2, help="torch CPU threads")
+    p.add_argument("--threads", type=int, default=1, help="torch CPU threads (1 is fastest on a busy 2-core machine)")
     p.add_argument("--no-resume", action="store_true", help="ignore an existing checkpoint")
     p.add_argument("--install", action="store_true", help="copy the final weights into cableroute/weights/")
     p.add_argument("--no-progress", action="store_true")
@@ -89,7 +89,10 @@ def run_train(args: argparse.Namespace) -> int:
     from cableroute.primitives.learned.train import train_primitives
 
     models = ("heatmap", "regression") if args.model == "both" else (args.model,)
-    command = "cableroute train primitives " + " ".join(sys.argv[3:]) if len(sys.argv) > 3 else None
+    argv = getattr(args, "_argv", None)
+    if argv is None:  # under `cableroute train primitives ...`
+        argv = sys.argv[3:] if sys.argv[1:3] == ["train", "primitives"] else sys.argv[1:]
+    command = "cableroute train primitives " + " ".join(argv)
     for m in models:
         out = Path(args.out) / m
         desc = train_primitives(
@@ -107,3 +110,24 @@ def run_train(args: argparse.Namespace) -> int:
                 shutil.copy2(out / f"{m}{suffix}", dest / f"{m}{suffix}")
             print(f"installed {m} weights into {dest}")
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m cableroute.cli.primitives_cli annotate|train ...`` (same options as the
+    ``cableroute annotate`` / ``cableroute train primitives`` subcommands)."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = argparse.ArgumentParser(prog="python -m cableroute.cli.primitives_cli")
+    sub = parser.add_subparsers(dest="command", required=True)
+    add_annotate_arguments(sub.add_parser("annotate", help=ANNOTATE_HELP))
+    add_train_arguments(sub.add_parser("train", help=TRAIN_HELP))
+    args = parser.parse_args(argv)
+    args._argv = argv[1:]
+    try:
+        return run_annotate(args) if args.command == "annotate" else run_train(args)
+    except CableRouteError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -176,6 +176,9 @@ class LocalPoolBackend:
         """Yield one results row per spec, in completion order."""
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor, as_completed
+        from concurrent.futures.process import BrokenProcessPool
+
+        from cableroute.errors import CableRouteError
 
         if not specs:
             return
@@ -184,20 +187,29 @@ class LocalPoolBackend:
             mp_context=multiprocessing.get_context("spawn"),
             initializer=init_worker,
         )
-        futures = [pool.submit(execute_trial, spec, episode_fn) for spec in specs]
         finished = False
         try:
+            futures = [pool.submit(execute_trial, spec, episode_fn) for spec in specs]
             for fut in as_completed(futures):
                 yield fut.result()
             finished = True
+        except BrokenProcessPool as exc:
+            raise CableRouteError(
+                f"a worker process died ({exc}); the trials finished so far are saved, run again "
+                "to resume (a script that starts the local backend needs an "
+                '`if __name__ == "__main__":` guard, since workers are spawned)'
+            ) from None
         finally:
             if finished:
                 pool.shutdown(wait=True)
             else:
-                # interrupted (Ctrl-C, or the consumer stopped): drop queued trials, stop workers now
+                # interrupted (Ctrl-C, a dead worker, or the consumer stopped): drop queued trials
+                # and stop the workers now rather than after their current episode
+                procs = list((getattr(pool, "_processes", None) or {}).values())
                 pool.shutdown(wait=False, cancel_futures=True)
-                for proc in list(getattr(pool, "_processes", {}).values()):
-                    proc.terminate()
+                for proc in procs:
+                    if proc.is_alive():
+                        proc.terminate()
 
 
 def _ray_task(spec: TrialSpec, episode_fn: EpisodeFn | None) -> dict[str, Any]:

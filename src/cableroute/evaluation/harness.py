@@ -215,23 +215,32 @@ def run_evaluation(
     bar = _progress(len(todo), suite, progress and bool(todo), stream)
     interrupted = False
     t0 = time.perf_counter()
+    writer: ResultsWriter | None = None
+
+    def count(result: str) -> None:
+        nonlocal n_run, n_success, n_errors
+        n_run += 1
+        outcomes[result] += 1
+        n_success += result == "success"
+        n_errors += result == "error"
+
+    pending = ""
     try:
         with ResultsWriter(results) as writer:
             for row in be.run(todo, episode_fn):
-                writer.write(row)
-                n_run += 1
                 rec = row.get("record")
                 if row["status"] != "done" or rec is None:
-                    n_errors += 1
-                    outcomes["error"] += 1
+                    pending = "error"
+                else:
+                    pending = (
+                        "success" if rec.get("success") else (rec.get("failure_mode") or "other")
+                    )
+                writer.write(row)
+                count(pending)
+                if pending == "error":
                     first = row.get("error", "").splitlines()[0] if row.get("error") else "?"
                     msg = f"trial {row['id']} could not run: {first}"
                     (bar.write(msg, file=stream) if bar is not None else print(msg, file=stream))
-                elif rec.get("success"):
-                    n_success += 1
-                    outcomes["success"] += 1
-                else:
-                    outcomes[rec.get("failure_mode") or "other"] += 1
                 if bar is not None:
                     modes = " ".join(
                         f"{k}:{v}" for k, v in sorted(outcomes.items()) if k != "success"
@@ -244,6 +253,8 @@ def run_evaluation(
         interrupted = True
         raise
     finally:
+        if writer is not None and writer.count > n_run:
+            count(pending)  # interrupted between writing a row and counting it
         if bar is not None:
             bar.close()
         elapsed = time.perf_counter() - t0

@@ -145,13 +145,15 @@ class ResultsWriter:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         repair_tail(self.path)
         self._fh = open(self.path, "ab")  # noqa: SIM115 - closed by close()/__exit__
+        self.count = 0  # rows written by this writer
 
     def write(self, row: dict[str, Any]) -> None:
         """Append one row as a JSON line and make it durable."""
         line = json.dumps(row, separators=(",", ":"), allow_nan=True).encode() + b"\n"
         self._fh.write(line)
-        self._fh.flush()
-        os.fsync(self._fh.fileno())
+        self._fh.flush()  # in the OS's hands now: survives a kill of this process
+        self.count += 1
+        os.fsync(self._fh.fileno())  # and a crash of the machine
 
     def close(self) -> None:
         """Close the file."""

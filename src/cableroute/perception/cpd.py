@@ -146,8 +146,8 @@ def cpd_register(
     points: ArrayLike,
     prior: ArrayLike,
     *,
-    beta: float = 0.08,
-    lam: float = 1.0,
+    beta: float = 0.1,
+    lam: float = 1000.0,
     w: float = 0.1,
     max_iter: int = 50,
     tol: float = 1e-4,
@@ -193,11 +193,15 @@ def cpd_register(
     anchor_pos = np.zeros((0, dim))
     if anchors:
         anchor_idx = np.asarray(list(anchors.keys()), dtype=np.intp)
-        anchor_pos = np.asarray([np.asarray(v, dtype=np.float64).reshape(-1) for v in anchors.values()])
+        anchor_pos = np.asarray(
+            [np.asarray(v, dtype=np.float64).reshape(-1) for v in anchors.values()]
+        )
         if anchor_pos.shape != (len(anchor_idx), dim) or np.any(
             (anchor_idx < -n) | (anchor_idx >= n)
         ):
-            raise PerceptionError(f"anchors must map node indices in [-{n}, {n}) to ({dim},) positions")
+            raise PerceptionError(
+                f"anchors must map node indices in [-{n}, {n}) to ({dim},) positions"
+            )
         anchor_idx = anchor_idx % n
 
     centre = x64.mean(axis=0)
@@ -221,12 +225,12 @@ def cpd_register(
     T = x.copy()
     c_norm = (w / (1.0 - w)) * n / m if w > 0 else 0.0
     converged = False
-    it = 0
+    iterations = 0
     inlier = 0.0
     eye = np.eye(n)
     ones_n = np.ones(n, dtype=dt)
     exp_floor = -80.0 if dt == np.float32 else -700.0
-    for it in range(1, max_iter + 1):
+    for iterations in range(1, max_iter + 1):  # noqa: B007 (reported after the loop)
         # E-step
         t_aug = np.empty((dim + 2, n))
         t_aug[:dim] = T.T / s2
@@ -263,14 +267,14 @@ def cpd_register(
         step = float(np.sqrt(np.max(np.sum((T_new - T) ** 2, axis=1))))
         T = T_new
         trPYT = float(np.sum(PY * T))
-        s2 = (float(pt1 @ y2) - 2.0 * trPYT + float(P1 @ np.einsum("nd,nd->n", T, T))) / (
-            Np * dim
-        )
+        s2 = (float(pt1 @ y2) - 2.0 * trPYT + float(P1 @ np.einsum("nd,nd->n", T, T))) / (Np * dim)
         s2 = max(s2, SIGMA2_MIN)
         if step < tol:
             converged = True
             break
-    return CPDResult(T + centre, float(s2), it, converged, float(min(max(inlier, 0.0), 1.0)))
+    return CPDResult(
+        T + centre, float(s2), iterations, converged, float(min(max(inlier, 0.0), 1.0))
+    )
 
 
 def equalize_spacing(nodes: NDArray[np.floating], n: int | None = None) -> NDArray[np.float64]:

@@ -51,7 +51,8 @@ class Estimate:
         nodes: (N, 3) nodes from the fixed end, table frame, m (previous estimate if lost).
         confidence: in [0, 1].
         signs: (K,) spatial state of the nodes w.r.t. the fixtures (None without fixtures).
-        lost: the tracker could not find the cable in this frame.
+        lost: the cable was not found in this frame (no/too few cable points, or the tracker
+            rejected every chain); ``nodes`` are then the previous estimate.
         reinitialised: the nodes come from a fresh Reeb-graph initialisation.
         mask_pixels: cable pixels the segmenter found.
         n_points: points in the cable point cloud after down-sampling.
@@ -148,7 +149,7 @@ class CableStateEstimator:
             nodes=nodes,
             confidence=float(result.confidence),
             signs=signs,
-            lost=bool(result.lost),
+            lost=bool(result.lost) or len(pts) < self.tracker.min_points,
             reinitialised=bool(result.reinitialised),
             mask_pixels=pixels,
             n_points=int(len(pts)),

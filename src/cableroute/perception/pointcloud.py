@@ -60,7 +60,9 @@ def depth_to_points(
     if not 0.0 <= min_depth < max_depth:
         raise PerceptionError(f"need 0 <= min_depth < max_depth, got {min_depth}, {max_depth}")
     with np.errstate(invalid="ignore"):
-        valid = mask & np.isfinite(depth) & (depth >= min_depth) & (depth <= max_depth) & (depth > 0)
+        valid = (
+            mask & np.isfinite(depth) & (depth >= min_depth) & (depth <= max_depth) & (depth > 0)
+        )
     v, u = np.nonzero(valid)
     z = depth[v, u].astype(np.float64)
     pc = np.empty((z.size, 3))
@@ -193,4 +195,11 @@ def distances_to_chain(
     pad -= t * dd
     pad *= t  # t (2 (p - a).d - t |d|^2)
     d2 -= pad
-    return np.sqrt(np.maximum(d2.min(axis=1), 0.0)).astype(np.float64)
+    # the expanded float32 form picks the nearest segment; the distance to it is recomputed
+    # exactly in float64 (the expansion loses ~1e-4 m to cancellation near zero distance)
+    k = np.argmin(d2, axis=1)
+    a64, d64 = x[:-1][k], np.diff(x, axis=0)[k]
+    rel = p - a64
+    t64 = np.einsum("md,md->m", rel, d64) / np.maximum(np.einsum("md,md->m", d64, d64), 1e-18)
+    np.clip(t64, 0.0, 1.0, out=t64)
+    return np.linalg.norm(rel - t64[:, None] * d64, axis=1)

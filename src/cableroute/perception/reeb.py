@@ -8,10 +8,12 @@ The chain of nodes is built in five steps:
 2. **Neighbourhood graph with gap bridging.** Fine cluster centres closer than
    ``connect_radius`` are joined. The connected components that remain (a cable split by an
    occluder, outlier blobs) are joined by a minimum spanning tree over bridges of at most
-   ``max_gap`` between *strand ends* (clusters whose neighbours lie on one side of them) that
-   leave each end within ``max_bridge_angle_deg`` of the strand's outward direction. An MST adds
-   the shortest bridges and never a loop; the end/direction test keeps a gap from being bridged
-   sideways to a parallel strand of the same cable.
+   ``max_gap`` between *strand ends* (the clusters near the two extremities of each component,
+   found by a double sweep over its spanning tree) that leave each end within
+   ``max_bridge_angle_deg`` of the strand's outward direction. An MST adds the shortest bridges
+   and never a loop; the end/direction test keeps a gap from being bridged sideways to a
+   parallel strand of the same cable. Bridges never merge into a coarse node (step 3), so each
+   bridged gap is an edge of the Reeb graph whose length the path search pays for.
 3. **Reeb graph.** The Morse function is the geodesic distance from the fixed end along that
    graph (Dijkstra from the cluster nearest the known fixed end). Its level sets, sliced every
    ``voxel`` metres (0.05 m, as in the paper), are split into connected components; each
@@ -25,9 +27,10 @@ The chain of nodes is built in five steps:
    nodes divided by the points per metre) minus ``w_gap`` times the length of each bridged gap
    it crosses minus ``w_angle * voxel * (theta / pi) ** 2`` per turn of ``theta`` rad. Side
    branches cover little and cost a turn and a jump, so they are left out; where the cable
-   touches itself the angle term prefers going straight on. The beam search was chosen over an
-   MST plus longest path because it scores turns and jumps directly and stays exact for the
-   short paths of a Reeb graph (tens of coarse nodes).
+   touches itself the angle term prefers going straight on. A search over paths was chosen over
+   an MST plus longest path because it scores turns and gaps directly and also handles loops
+   (a blob touching two strands); the Reeb graph has only tens of nodes, so a beam of 32 paths
+   is cheap and, with the gain concentrated on the cable, in practice finds the best path.
 5. **Refinement (the fine resolution).** The fine clusters of the chosen coarse nodes are
    ordered by their arc-length position on the coarse path (projected on the path segments
    next to their own coarse node), and a local-linear kernel regression of position on arc length
@@ -119,10 +122,8 @@ def _strand_ends(
     component's clusters within ``direction_length`` (Euclidean) of the end's centroid to that
     centroid; blobs too compact for a direction get none (zero vector).
     """
-    n = centres.shape[0]
     n_comp = int(comp.max()) + 1
-    seeds = np.full(n_comp, -1, dtype=np.intp)
-    seeds[comp[::-1]] = np.arange(n)[::-1]  # first cluster of each component
+    _, seeds = np.unique(comp, return_index=True)  # first cluster of each component
 
     def farthest(indices: NDArray[np.intp]) -> tuple[NDArray[np.float64], NDArray[np.intp]]:
         dist = dijkstra(tree_graph, directed=False, indices=indices, min_only=True)
@@ -220,7 +221,9 @@ def _beam_path(
 ) -> list[int]:
     """Best simple path from ``start`` (see the module docstring for the score)."""
 
-    def turn_cost(a: NDArray[np.float64] | None, b: NDArray[np.float64], c: NDArray[np.float64]) -> float:
+    def turn_cost(
+        a: NDArray[np.float64] | None, b: NDArray[np.float64], c: NDArray[np.float64]
+    ) -> float:
         if a is None:
             return 0.0
         u, v = b - a, c - b
@@ -347,7 +350,7 @@ def initialize_chain(
         w_gap: cost of a bridged gap per metre of gap, in metres of covered cable.
         w_angle: weight of the turning-angle penalty (see the module docstring).
         smoothing: bandwidth of the centre-line regression along the arc, m
-            (default ``1.5 * fine_voxel``).
+            (default ``fine_voxel``).
         beam: beam width of the path search.
         min_points: fewer valid points than this fail cleanly.
         min_length: a chain shorter than this fails, m.
@@ -375,7 +378,7 @@ def initialize_chain(
     if len(pts) < min_points:
         return _fail(n_nodes, dim, f"too few points: {len(pts)} < {min_points}")
     radius = 1.5 * fine_voxel if connect_radius is None else connect_radius
-    bandwidth = 1.5 * fine_voxel if smoothing is None else smoothing
+    bandwidth = 1.0 * fine_voxel if smoothing is None else smoothing
 
     # 1. fine clusters, density filter
     _, centres, counts = voxel_labels(pts, fine_voxel)
@@ -451,7 +454,16 @@ def initialize_chain(
     first = int(coarse[start])
     prev = start_pos if np.linalg.norm(cen[first] - start_pos) > 0.25 * voxel else None
     path = _beam_path(
-        first, cen, gain, adjacency, gaps, prev, spacing=voxel, w_gap=w_gap, w_angle=w_angle, beam=beam
+        first,
+        cen,
+        gain,
+        adjacency,
+        gaps,
+        prev,
+        spacing=voxel,
+        w_gap=w_gap,
+        w_angle=w_angle,
+        beam=beam,
     )
     diag["n_path"] = len(path)
 

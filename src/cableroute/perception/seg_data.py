@@ -26,8 +26,9 @@ from __future__ import annotations
 
 import json
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import cv2
 import numpy as np
@@ -264,6 +265,63 @@ def masks_from_frames(
         **fields,
     )
     return written
+
+
+class MaskPredictor(Protocol):
+    """Anything with ``predict(rgb (H, W, 3) uint8) -> (H, W) bool`` (the segmenters)."""
+
+    def predict(self, rgb: NDArray[np.uint8]) -> NDArray[np.bool_]: ...
+
+
+@dataclass(frozen=True)
+class MaskScore:
+    """IoU of predicted masks against reference masks of a data set.
+
+    Attributes:
+        mean_iou: mean of the per-frame IoUs.
+        dataset_iou: summed intersections over summed unions.
+        per_frame: (index, IoU) of every scored frame.
+    """
+
+    mean_iou: float
+    dataset_iou: float
+    per_frame: tuple[tuple[int, float], ...]
+
+
+def score_segmenter(
+    segmenter: MaskPredictor,
+    folder: str | Path,
+    *,
+    reference: str = "gt_masks",
+    indices: Sequence[int] | None = None,
+) -> MaskScore:
+    """Measure a segmenter on a data set against ``reference`` masks (default ground truth).
+
+    Args:
+        segmenter: object with ``predict``.
+        folder: data set folder.
+        reference: subfolder of the reference masks (``"gt_masks"`` or ``"masks"``).
+        indices: frames to score; default all frames with a reference mask.
+
+    Returns:
+        A :class:`MaskScore`.
+    """
+    root = Path(folder)
+    idx = list(indices) if indices is not None else frame_indices(root, reference)
+    if not idx:
+        raise PerceptionError(f"{root}: no {reference}/NNNNNN.png to score against")
+    per, inter, union = [], 0, 0
+    for i in idx:
+        pred = np.asarray(segmenter.predict(read_rgb(root / "frames" / _name(i))), dtype=bool)
+        ref = read_mask(root / reference / _name(i))
+        n_i, n_u = int((pred & ref).sum()), int((pred | ref).sum())
+        inter, union = inter + n_i, union + n_u
+        per.append((int(i), n_i / n_u if n_u else 1.0))
+    return MaskScore(
+        mean_iou=float(np.mean([v for _, v in per])),
+        dataset_iou=inter / union if union else 1.0,
+        per_frame=tuple(per),
+    )
 
 
 # --------------------------------------------------------------------------- synthetic frames

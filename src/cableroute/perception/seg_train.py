@@ -58,8 +58,8 @@ class TrainConfig:
     """
 
     epochs: int = 10
-    batch_size: int = 8
-    lr: float = 2e-3
+    batch_size: int = 4
+    lr: float = 5e-3
     image_size: tuple[int, int] = (240, 320)
     seed: int = 0
     base: int = 8
@@ -318,8 +318,8 @@ def train_segmentation(
     out_dir: str | Path,
     *,
     epochs: int = 10,
-    batch_size: int = 8,
-    lr: float = 2e-3,
+    batch_size: int = 4,
+    lr: float = 5e-3,
     image_size: tuple[int, int] = (240, 320),
     seed: int = 0,
     base: int = 8,

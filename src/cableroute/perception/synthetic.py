@@ -8,6 +8,7 @@ half, as a camera above the table sees it, or the whole surface) with seeded noi
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -46,17 +47,19 @@ def curve_from_curvature(
     return np.column_stack([xy + p0[:2], np.full(n, p0[2])])
 
 
-def s_curve(length: float = 0.8, amplitude: float = 12.0, **kw: object) -> NDArray[np.float64]:
-    """An S shape: curvature ``amplitude * sin(2 pi s / length)``."""
-    return curve_from_curvature(lambda s: amplitude * np.sin(2 * np.pi * s / length), length=length, **kw)  # type: ignore[arg-type]
+def s_curve(length: float = 0.8, amplitude: float = 12.0, **kw: Any) -> NDArray[np.float64]:
+    """An S shape: curvature ``amplitude * sin(2 pi s / length)`` (``kw``: start, heading, n)."""
+    return curve_from_curvature(
+        lambda s: amplitude * np.sin(2 * np.pi * s / length), length=length, **kw
+    )
 
 
-def u_curve(length: float = 0.8, turn_radius: float = 0.08, **kw: object) -> NDArray[np.float64]:
+def u_curve(length: float = 0.8, turn_radius: float = 0.08, **kw: Any) -> NDArray[np.float64]:
     """A U shape: straight legs joined by a half circle of ``turn_radius`` in the middle."""
     arc = np.pi * turn_radius
     lo, hi = 0.5 * (length - arc), 0.5 * (length + arc)
     return curve_from_curvature(
-        lambda s: np.where((s >= lo) & (s <= hi), 1.0 / turn_radius, 0.0), length=length, **kw  # type: ignore[arg-type]
+        lambda s: np.where((s >= lo) & (s <= hi), 1.0 / turn_radius, 0.0), length=length, **kw
     )
 
 
@@ -168,13 +171,19 @@ def deforming_sequence(
         sg = grip_s[k]
 
         def kappa(
-            s: NDArray[np.float64], a1: float = a1, a2: float = a2, a3: float = a3,
-            ag: float = ag, sg: float = sg,
+            s: NDArray[np.float64],
+            a1: float = a1,
+            a2: float = a2,
+            a3: float = a3,
+            ag: float = ag,
+            sg: float = sg,
         ) -> NDArray[np.float64]:
             u = s / length
             # three global modes plus a local bend where the "gripper" holds the cable
             return (
-                a1 * np.sin(np.pi * u) + a2 * np.sin(2 * np.pi * u) + a3 * np.cos(3 * np.pi * u)
+                a1 * np.sin(np.pi * u)
+                + a2 * np.sin(2 * np.pi * u)
+                + a3 * np.cos(3 * np.pi * u)
                 + ag * np.exp(-0.5 * ((s - sg) / 0.05) ** 2)
             )
 

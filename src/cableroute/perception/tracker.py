@@ -102,6 +102,8 @@ class CableTracker:
             the top of the cable: about ``2 / pi * radius``; 0 tracks the visible surface).
         tip_quantile: quantile of the points beyond the last CPD node that sets the loose end
             (see ``_extend_tip``).
+        quality_points: the quality check uses every k-th point, k chosen to keep at most this
+            many.
         reeb: extra keyword arguments for
             :func:`~cableroute.perception.reeb.initialize_chain`.
     """
@@ -109,12 +111,12 @@ class CableTracker:
     fixed_end: ArrayLike
     cable_length: float | None = None
     n_nodes: int = 50
-    beta: float = 0.08
-    lam: float = 1.0
+    beta: float = 0.1
+    lam: float = 1000.0
     w: float = 0.1
     max_iter: int = 20
     tol: float = 5e-4
-    mu: float = 0.0
+    mu: float = 0.5
     anchor_weight: float = 10.0
     pin_fixed_end: bool = True
     inlier_dist: float = 0.015
@@ -127,6 +129,7 @@ class CableTracker:
     sigma2_min_init: float = 1e-5
     axis_offset: float = 0.0
     tip_quantile: float = 0.9
+    quality_points: int = 1000
     reeb: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -227,8 +230,14 @@ class CableTracker:
             return None
         self._accept(r.nodes, None)
         return TrackResult(
-            r.nodes.copy(), q.confidence, True, False, f"{what} from the Reeb graph: {r.message}",
-            q.explained, q.residual, q.length,
+            r.nodes.copy(),
+            q.confidence,
+            True,
+            False,
+            f"{what} from the Reeb graph: {r.message}",
+            q.explained,
+            q.residual,
+            q.length,
         )
 
     def _try_cpd(
@@ -243,8 +252,16 @@ class CableTracker:
         if anchors:
             pins.update({int(k) % self.n_nodes: v for k, v in anchors.items()})
         r = cpd_register(
-            pts, prior, beta=self.beta, lam=self.lam, w=self.w, max_iter=self.max_iter,
-            tol=self.tol, sigma2=sigma2, mu=self.mu, anchors=pins or None,
+            pts,
+            prior,
+            beta=self.beta,
+            lam=self.lam,
+            w=self.w,
+            max_iter=self.max_iter,
+            tol=self.tol,
+            sigma2=sigma2,
+            mu=self.mu,
+            anchors=pins or None,
             anchor_weight=self.anchor_weight,
         )
         nodes = equalize_spacing(self._extend_tip(pts, r.nodes), self.n_nodes)
@@ -254,14 +271,22 @@ class CableTracker:
         self._accept(nodes, r.sigma2)
         return (
             TrackResult(
-                nodes.copy(), q.confidence, False, False,
-                f"tracked by CPD in {r.iterations} iterations", q.explained, q.residual,
-                q.length, r.iterations,
+                nodes.copy(),
+                q.confidence,
+                False,
+                False,
+                f"tracked by CPD in {r.iterations} iterations",
+                q.explained,
+                q.residual,
+                q.length,
+                r.iterations,
             ),
             "",
         )
 
-    def _extend_tip(self, pts: NDArray[np.float64], nodes: NDArray[np.float64]) -> NDArray[np.float64]:
+    def _extend_tip(
+        self, pts: NDArray[np.float64], nodes: NDArray[np.float64]
+    ) -> NDArray[np.float64]:
         """Move the loose end out to where the points end.
 
         A mixture centroid sits inside the points it explains, so CPD's last node lies about
@@ -302,6 +327,8 @@ class CableTracker:
         nodes: NDArray[np.float64],
         previous: NDArray[np.float64] | None,
     ) -> _Quality:
+        # the check's statistics need no more than ~1000 points (standard error ~1.5 %)
+        pts = pts[:: -(-len(pts) // self.quality_points)]
         d = distances_to_chain(pts, nodes)
         inl = d <= self.inlier_dist
         explained = float(inl.mean())
@@ -324,7 +351,9 @@ class CableTracker:
         if previous is not None:
             step = float(np.linalg.norm(nodes - previous, axis=1).mean())
             if step > self.max_mean_step:
-                reasons.append(f"mean node motion {step * 1e3:.0f} mm > {self.max_mean_step * 1e3:.0f} mm")
+                reasons.append(
+                    f"mean node motion {step * 1e3:.0f} mm > {self.max_mean_step * 1e3:.0f} mm"
+                )
         # node support: share of nodes with a point near them (low under occlusion)
         support = float(np.mean(_nearest_distance(nodes, pts) <= self.inlier_dist))
         conf = (

@@ -6,11 +6,16 @@ a camera frame to the network input and back lives in :mod:`cableroute.perceptio
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import torch
 import torch.nn.functional as F
 from torch import nn
+
+
+CABLE_PRIOR = 0.02
+"""Initial cable probability of the output layer (fraction of cable pixels in a frame)."""
 
 
 class ConvBlock(nn.Sequential):
@@ -62,6 +67,9 @@ class UNet(nn.Module):
             ConvBlock(widths[i + 1] + widths[i], widths[i]) for i in reversed(range(depth))
         )
         self.head = nn.Conv2d(widths[0], out_channels, 1)
+        # Start at the prior of a thin cable (~2 % of the pixels) rather than at 50 %, so the
+        # first steps are not spent pushing the whole background down (Lin et al., 2017).
+        nn.init.constant_(self.head.bias, math.log(CABLE_PRIOR / (1.0 - CABLE_PRIOR)))
 
     def arch_config(self) -> dict[str, Any]:
         """Constructor arguments, to rebuild the module from a checkpoint."""

@@ -11,7 +11,8 @@ One annotator seed gives two demonstrations, as in the paper's stretch-then-cros
    probability ``advance_prob`` the rule policy first executes the plan's first step, so that
    starts with cable already routed round a fixture are represented too;
 2. the *stretch* demonstration from the state before the next planned step;
-3. the *cross* / *insert* demonstration from the state after the best stretch, robot 0 holding.
+3. the *cross* / *insert* demonstration from the state after the best stretch, robot 0 holding
+   (also when that stretch was not valid; ``after_valid_stretch`` records which).
 
 Candidates: the rule policy's action (``c = 5``, ``d = 5 cm``) and ``n - 1`` variations of it
 (random ``c`` in 1..8 for a stretch, 2..10 otherwise, ``d`` in 2-9 cm, ``taut`` in 0.8-1.0, the place direction turned by
@@ -64,7 +65,7 @@ from cableroute.primitives.learned.dataset import (
 from cableroute.primitives.rule import RulePolicy
 from cableroute.spatial import project_onto_cable, spatial_state
 
-ANNOTATOR_VERSION = 2
+ANNOTATOR_VERSION = 3
 
 
 @dataclass(frozen=True)
@@ -114,6 +115,7 @@ def _robot_snapshot(robot) -> dict[str, Any]:
 def _robot_restore(robot, snap: dict[str, Any]) -> None:
     for i, off in zip(snap["held"], snap["eq"], strict=True):
         robot.world.model.eq_data[robot._eq[i], 0:3] = off
+        robot.world.model.eq_data[robot._eq[i], 3:6] = 0.0  # as SimRobot._close_on sets it
     robot._held = list(snap["held"])
     robot._yaw = float(snap["yaw"])
     robot.safety_stopped = False
@@ -308,6 +310,7 @@ def annotate_seed(seed: int, config: AnnotatorConfig | None = None) -> list[dict
     fixture_group = np.array([names.index(n) for n in names], dtype=np.int64)
     demos = []
     holder = None
+    stretch_valid = True
     for kind in ("stretch", step.primitive):
         start = world.save_state()
         snaps = [_robot_snapshot(r) for r in robots]
@@ -353,10 +356,15 @@ def annotate_seed(seed: int, config: AnnotatorConfig | None = None) -> list[dict
                 "held_yaw": float(h["yaw"]),
                 "scenario": scenario_json,
                 "step_json": json.dumps(asdict(step)),
+                "after_valid_stretch": bool(stretch_valid),
             }
         )
-        if kind != "stretch" or not results[best].valid:
+        if kind != "stretch" or not results[best].grasped:
             break
+        # Even when no stretch met every condition (typically: the target is so close to the
+        # clamp that lifting the cable before it strains it > 10 %), the cross/insert is
+        # annotated from the best stretch's state; its demo records ``after_valid_stretch``.
+        stretch_valid = bool(results[best].valid)
         # Continue from the best stretch, robot 0 holding (re-run it: the last try may differ).
         world.restore_state(start)
         for r, s in zip(robots, snaps, strict=True):

@@ -37,6 +37,8 @@ held_vertices      (H,)        cable vertices robot 0 holds at the start (H = 0:
 held_eq            (H, 3)      their grasp-anchor offsets (``model.eq_data[:, 0:3]``)
 held_yaw           ()          robot 0's yaw while holding
 scenario           ()          str: the trial scenario as JSON (``scenario_to_dict``)
+step_json          ()          str: the planned step (``dataclasses.asdict(Step)``) as JSON
+after_valid_stretch ()         bool: (cross/insert) the preceding stretch was valid
 =================  ==========  ===================================================================
 """
 

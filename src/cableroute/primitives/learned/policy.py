@@ -72,8 +72,15 @@ class _LearnedPolicy:
         if kind not in PRIMITIVE_KINDS:
             raise PrimitiveError(f"unknown primitive kind {kind!r}; use one of {PRIMITIVE_KINDS}")
         x = self._torch.from_numpy(self.canvas(inp, kind)[None])
-        with self._torch.no_grad():
-            return self.net(x)[0]
+        # A net this small runs fastest on one thread (and does not fight parallel trials for
+        # cores); torch's setting is global, so it is restored afterwards.
+        threads = self._torch.get_num_threads()
+        self._torch.set_num_threads(1)
+        try:
+            with self._torch.no_grad():
+                return self.net(x)[0]
+        finally:
+            self._torch.set_num_threads(threads)
 
     def _decode(self, out: Any) -> tuple[np.ndarray, np.ndarray, dict[str, Any], bool]:
         raise NotImplementedError

@@ -163,7 +163,7 @@ class TrainConfig:
     val_fraction: float = 0.15
     size: int = DEFAULT_SIZE
     extent: float = DEFAULT_EXTENT
-    threads: int = 2
+    threads: int = 1
 
 
 def split_seeds(seeds: list[int], fraction: float, seed: int) -> set[int]:
@@ -255,7 +255,7 @@ def train_primitives(
     seed: int = 0,
     resume: bool = True,
     progress: bool = True,
-    threads: int = 2,
+    threads: int = 1,
     command: str | None = None,
 ) -> dict[str, Any]:
     """Train one primitive network on a demonstration folder (module doc).

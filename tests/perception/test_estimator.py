@@ -1,0 +1,89 @@
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cableroute.errors import PerceptionError
+from cableroute.interfaces import RGBDFrame
+from cableroute.perception.estimator import CableStateEstimator
+from cableroute.perception.segmenter import ColorFilterSegmenter
+from cableroute.sim import CableWorld, SimCamera, make_robots
+from cableroute.spatial import spatial_state
+
+
+@pytest.fixture
+def rendered(one_post_scenario):
+    world = CableWorld(one_post_scenario)
+    cam = SimCamera(world, seed=0)
+    yield world, cam
+    cam.close()
+
+
+def make_estimator(world):
+    sc = world.scenario
+    return CableStateEstimator(
+        sc.fixed_end[:2],
+        sc.cable.length,
+        cable_radius=sc.cable.radius,
+        fixtures=world.fixture_positions(),
+        segmenter=ColorFilterSegmenter(),
+    )
+
+
+def test_estimate_matches_ground_truth(rendered):
+    world, cam = rendered
+    est = make_estimator(world).update(cam.capture())
+    truth = world.cable_nodes(50)
+    err = np.linalg.norm(est.nodes[:, :2] - truth[:, :2], axis=1)
+    assert not est.lost and est.confidence > 0.5
+    assert np.sqrt(np.mean(err**2)) < 0.01
+    assert tuple(est.signs) == tuple(spatial_state(truth, world.fixture_positions()).signs)
+
+
+def test_tracking_through_gripper_occlusion(rendered):
+    world, cam = rendered
+    estimator = make_estimator(world)
+    estimator.update(cam.capture())
+    r0, _ = make_robots(world)
+    assert r0.pick(0.1, 0.0, 0.0, 0.03).success
+    r0.place(0.1, 0.06)  # holds: the gripper now hides part of the cable
+    est = estimator.update(cam.capture())
+    truth = world.cable_nodes(50)
+    err = np.linalg.norm(est.nodes - truth, axis=1)
+    assert not est.lost
+    assert np.sqrt(np.mean(err**2)) < 0.015
+
+
+def test_empty_mask_gives_low_confidence_and_keeps_state(rendered):
+    world, cam = rendered
+    estimator = make_estimator(world)
+    good = estimator.update(cam.capture())
+    frame = cam.capture()
+    blank = RGBDFrame(np.full_like(frame.rgb, 128), frame.depth, frame.intrinsics, frame.pose)
+    est = estimator.update(blank)
+    assert est.lost and est.confidence < 0.3 and est.mask_pixels == 0
+    assert "no cable in view" in est.message
+    np.testing.assert_array_equal(estimator.tracker.nodes, good.nodes)  # state not corrupted
+
+
+def test_nan_depth_is_not_fatal(rendered):
+    world, cam = rendered
+    estimator = make_estimator(world)
+    frame = cam.capture()
+    nan_depth = RGBDFrame(
+        frame.rgb, np.full_like(frame.depth, np.nan), frame.intrinsics, frame.pose
+    )
+    est = estimator.update(nan_depth)
+    assert est.lost and est.n_points == 0
+
+
+def test_malformed_frames_raise_perception_error(rendered):
+    world, cam = rendered
+    estimator = make_estimator(world)
+    frame = cam.capture()
+    with pytest.raises(PerceptionError, match="uint8"):
+        estimator.update(
+            RGBDFrame(frame.rgb.astype(np.float32), frame.depth, frame.intrinsics, frame.pose)
+        )
+    with pytest.raises(PerceptionError, match="depth shape"):
+        estimator.update(RGBDFrame(frame.rgb, frame.depth[:10], frame.intrinsics, frame.pose))

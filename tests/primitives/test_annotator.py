@@ -1,0 +1,105 @@
+"""The annotator: dataset format, scores, and replay of a chosen action from its saved start."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from cableroute.errors import PrimitiveError
+from cableroute.primitives.learned.annotator import (
+    AnnotatorConfig,
+    _slack,
+    annotate_seed,
+    generate_dataset,
+    replay_demo,
+)
+from cableroute.primitives.learned.dataset import (
+    FORMAT_VERSION,
+    done_seeds,
+    load_dataset,
+    load_demo,
+    read_meta,
+    save_demo,
+    write_meta,
+)
+
+TINY = AnnotatorConfig(n_stretch=1, n_route=1, n_fixtures=(1, 2), advance_prob=0.0)
+
+
+def _fake_demo(seed: int, kind: str = "cross") -> dict:
+    return {
+        "kind": kind, "seed": seed, "nodes": np.zeros((50, 3)), "fixtures": np.zeros((2, 2)),
+        "fixture_kind": np.array(["single", "single"]), "fixture_group": np.array([0, 1]),
+        "target_index": 1, "target_sign": -1, "holder_xy": np.array([np.nan, np.nan]),
+        "pick": np.array([0.1, 0.2]), "place": np.array([0.3, 0.4]), "pick_yaw": 0.0,
+        "pick_node": 3, "score": 0.02, "valid": True, "reached": True,
+        "candidates": np.zeros((1, 5)), "candidate_scores": np.zeros(1), "strain": 0.0,
+        "force": 0.0, "start_state": np.zeros(10), "held_vertices": np.zeros(0, dtype=int),
+        "held_eq": np.zeros((0, 3)), "held_yaw": 0.0, "scenario": "{}", "step_json": "{}",
+    }
+
+
+def test_dataset_roundtrip_and_resume_keys(tmp_path):
+    write_meta(tmp_path, {"annotator": TINY.to_dict()})
+    assert read_meta(tmp_path)["format_version"] == FORMAT_VERSION
+    p = save_demo(tmp_path, _fake_demo(7))
+    d = load_demo(p)
+    assert d.kind == "cross" and d.seed == 7 and not d.has_holder
+    assert np.allclose(d.pick, [0.1, 0.2]) and d.target_sign == -1
+    bad = _fake_demo(8)
+    bad["valid"] = False
+    save_demo(tmp_path, bad)
+    assert [x.seed for x in load_dataset(tmp_path)] == [7]
+    assert len(load_dataset(tmp_path, valid_only=False)) == 2
+    (tmp_path / "seed-000007.json").write_text(json.dumps({"seed": 7}))
+    assert done_seeds(tmp_path) == {7}
+    with pytest.raises(PrimitiveError):
+        write_meta(tmp_path, {"annotator": AnnotatorConfig().to_dict()})  # other options
+    with pytest.raises(PrimitiveError):
+        read_meta(tmp_path / "nowhere")
+
+
+def test_slack_of_straight_and_wavy_cables():
+    x = np.linspace(0.0, 0.5, 50)
+    straight = np.c_[x, np.zeros(50)]
+    assert _slack(straight, np.array([[0.9, 0.9]]), straight[-1]) == pytest.approx(0.0, abs=1e-9)
+    wavy = np.c_[x, 0.03 * np.sin(40 * x)]
+    assert _slack(wavy, np.array([[0.9, 0.9]]), wavy[-1]) > 0.2
+    # a fixture the cable wraps round is part of the taut path: a V round it has no slack
+    v = np.r_[np.c_[np.linspace(0, 0.2, 25), np.linspace(0, 0.2, 25)], np.c_[np.linspace(0.2, 0.4, 25), np.linspace(0.2, 0, 25)]]
+    assert _slack(v, np.array([[0.2, 0.21]]), v[-1]) == pytest.approx(0.0, abs=0.03)
+    assert _slack(v, np.array([[0.9, 0.9]]), v[-1]) > 0.35  # without the fixture: slack
+
+
+@pytest.mark.slow
+def test_chosen_action_reaches_its_target_when_replayed():
+    for seed in range(8):
+        demos = annotate_seed(seed, TINY)
+        route = [d for d in demos if d["kind"] != "stretch" and d["valid"]]
+        if route:
+            break
+    else:  # pragma: no cover - the seeds above are known to give one
+        pytest.fail("no valid cross/insert demonstration in seeds 0..7")
+    d = route[0]
+    assert d["holder_xy"].shape == (2,) and np.all(np.isfinite(d["holder_xy"]))  # after a stretch
+    out = replay_demo(d, d["pick"], d["pick_yaw"], d["place"], TINY)
+    assert out.valid and out.reached
+    assert out.score == pytest.approx(d["score"], abs=0.005)
+
+
+@pytest.mark.slow
+def test_ray_local_gives_the_same_dataset(tmp_path):
+    ray = pytest.importorskip("ray", reason="ray is not installed (pip install 'cableroute[ray]')")
+    cfg = AnnotatorConfig(n_stretch=1, n_route=1, n_fixtures=(1, 1), advance_prob=0.0)
+    a = generate_dataset(tmp_path / "local", [0, 2], config=cfg, workers=1, progress=False)
+    try:
+        b = generate_dataset(tmp_path / "ray", [0, 2], config=cfg, workers=1, ray_address="local", progress=False)
+    finally:
+        ray.shutdown()
+    key = sorted((r["seed"], json.dumps(r.get("scores", {}), sort_keys=True)) for r in a)
+    assert key == sorted((r["seed"], json.dumps(r.get("scores", {}), sort_keys=True)) for r in b)
+    for name in sorted(p.name for p in (tmp_path / "local").glob("demo-*.npz")):
+        x, y = load_demo(tmp_path / "local" / name), load_demo(tmp_path / "ray" / name)
+        assert np.allclose(x.pick, y.pick) and np.allclose(x.place, y.place)

@@ -1,0 +1,117 @@
+"""Shipped learned policies: hash-checked loading, valid actions, far-off flags."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from cableroute.errors import PrimitiveError
+from cableroute.geometry import resample_polyline
+from cableroute.planning import plan_route
+from cableroute.primitives.base import PrimitiveInput, pick_yaw_at
+from cableroute.primitives.learned.canvas import CHANNELS
+from cableroute.primitives.learned.models import HeatmapNet, RegressionNet
+from cableroute.primitives.learned.policy import (
+    HeatmapPolicy,
+    RegressionPolicy,
+    load_description,
+    load_learned_policy,
+)
+from cableroute.primitives.registry import get_policy
+from cableroute.scenario import load_scenario
+from cableroute.spatial import spatial_state
+
+WEIGHTS = Path(str(resources.files("cableroute") / "weights"))
+
+
+def _input(name: str = "default", holder=None) -> PrimitiveInput:
+    sc = load_scenario(name)
+    nodes = resample_polyline(sc.initial_polyline(), 50)
+    fx = sc.fixture_positions()
+    pts = sc.fixture_points()
+    st = spatial_state(nodes, fx, cable_radius=sc.cable.radius)
+    plan = plan_route(st.signs, sc.goal_signs(), pts)
+    return PrimitiveInput(nodes, fx, pts, plan.steps[0], holder_xy=holder, cable_radius=sc.cable.radius)
+
+
+@pytest.mark.parametrize("name", ["heatmap", "regression"])
+def test_shipped_weights_load_and_act(name):
+    desc = load_description(name)
+    assert desc["format_version"] == 1 and len(desc["sha256"]) == 64
+    assert (WEIGHTS / f"{name}.pt").stat().st_size < 2_000_000
+    pol = get_policy(name)
+    assert pol.name == name
+    inp = _input()
+    nodes = inp.nodes
+    stretch = pol.act(inp, "stretch")
+    assert stretch.robot == 0 and stretch.hold_after and stretch.kind == "stretch"
+    held = _input(holder=stretch.place_xy)
+    kind = held.step.primitive
+    act = pol.act(held, kind)
+    assert act.robot == 1 and not act.hold_after and act.kind == kind
+    for a in (stretch, act):
+        assert np.allclose(a.pick_xy, nodes[a.pick_node, :2])  # snapped onto the cable
+        assert a.pick_yaw == pytest.approx(pick_yaw_at(nodes, a.pick_node))
+        assert np.all(np.abs(a.place_xy) < 0.6)
+        json.dumps(a.to_dict())
+        assert "pick_distance" in a.info
+
+
+def test_hash_mismatch_and_missing_weights(tmp_path):
+    with pytest.raises(PrimitiveError, match="no heatmap weights"):
+        load_learned_policy("heatmap", tmp_path)
+    for suffix in (".pt", ".json"):
+        shutil.copy(WEIGHTS / f"heatmap{suffix}", tmp_path / f"heatmap{suffix}")
+    load_learned_policy("heatmap", tmp_path)  # an intact copy loads
+    desc = json.loads((tmp_path / "heatmap.json").read_text())
+    desc["sha256"] = "0" * 64
+    (tmp_path / "heatmap.json").write_text(json.dumps(desc))
+    with pytest.raises(PrimitiveError, match="SHA-256"):
+        load_learned_policy("heatmap", tmp_path)
+    with pytest.raises(PrimitiveError, match="unknown learned policy"):
+        load_learned_policy("transformer")
+
+
+class _Const(torch.nn.Module):
+    def __init__(self, out: torch.Tensor):
+        super().__init__()
+        self.out = out
+
+    def forward(self, x):
+        return self.out[None].expand(x.shape[0], *self.out.shape)
+
+
+def test_far_off_on_flat_heatmap():
+    desc = {"canvas": {"size": 64, "extent": 1.0}, "far_off": {"min_peak": 0.01, "max_pick_distance": 0.03}}
+    inp = _input()
+    flat = HeatmapPolicy(_Const(torch.zeros(2, 64, 64)), desc).act(inp, "stretch")
+    assert flat.far_off and flat.info["pick_peak"] == pytest.approx(1 / 4096)
+    # a sharp peak on the cable is not far off
+    j = 20
+    from cableroute.primitives.learned.canvas import table_to_pixel
+
+    r, c = np.rint(table_to_pixel(inp.nodes[j, :2])).astype(int)
+    sharp = torch.full((2, 64, 64), -20.0)
+    sharp[:, r, c] = 20.0
+    a = HeatmapPolicy(_Const(sharp), desc).act(inp, "stretch")
+    assert not a.far_off and a.info["pick_peak"] > 0.9 and a.info["pick_distance"] < 0.03
+    # a confident pick far from the cable is far off too (regression)
+    away = torch.tensor([0.9, 0.9, 0.0, 0.0])  # (0.45, 0.45) m: nowhere near the cable
+    b = RegressionPolicy(_Const(away), desc).act(inp, "stretch")
+    assert b.far_off and b.info["pick_distance"] > 0.03
+
+
+def test_untrained_nets_give_valid_actions():
+    torch.manual_seed(0)
+    desc = {"canvas": {"size": 64, "extent": 1.0}}
+    inp = _input("paper-2")
+    for pol in (HeatmapPolicy(HeatmapNet(len(CHANNELS)), desc), RegressionPolicy(RegressionNet(len(CHANNELS), hidden=64), desc)):
+        for kind in ("stretch", "cross", "insert"):
+            a = pol.act(inp, kind)
+            assert 1 <= a.pick_node < 50 and np.all(np.isfinite(a.place_xy))
