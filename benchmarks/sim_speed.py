@@ -54,6 +54,15 @@ def measure(cable) -> tuple[float, np.ndarray, float]:
     return realtime, world.cable_nodes(50), world.time - s0
 
 
+def hanging_shape(cable) -> np.ndarray:
+    world = CableWorld(scenario(cable))
+    r0, _ = make_robots(world)
+    r0.pick(0.22, 0.0, 0.0, 0.10)
+    r0.move([[0.15, 0.15, 0.10]])
+    world.run(1.0)
+    return world.cable_nodes(50)
+
+
 def render_fps(cable, frames: int) -> float:
     world = CableWorld(scenario(cable))
     cam = SimCamera(world, seed=0)
@@ -87,13 +96,15 @@ def main() -> None:
     print(f"\nresolution (rope-red): accuracy vs speed, reference = {resolutions[-1]} vertices")
     print(f"{'vertices':>9}{'realtime':>10}{'ratio_vs_41':>12}{'shape_err_mm':>14}")
     results = {n: measure(PRESETS["rope-red"].with_resolution(n)) for n in resolutions}
-    ref_nodes = results[resolutions[-1]][1]
+    shapes = {n: hanging_shape(PRESETS["rope-red"].with_resolution(n)) for n in resolutions}
+    ref_nodes = shapes[resolutions[-1]]
     base_rt = results[41][0] if 41 in results else results[resolutions[0]][0]
     for n in resolutions:
-        rt, nodes, _ = results[n]
+        rt = results[n][0]
+        nodes = shapes[n]
         err = 1000 * float(np.sqrt(np.mean(np.sum((nodes - ref_nodes) ** 2, axis=1))))
         print(f"{n:>9}{rt:>10.2f}{rt / base_rt:>12.2f}{err:>14.1f}")
-    err41 = 1000 * float(np.sqrt(np.mean(np.sum((results[41][1] - ref_nodes) ** 2, axis=1)))) if 41 in results else float("nan")
+    err41 = 1000 * float(np.sqrt(np.mean(np.sum((shapes[41] - ref_nodes) ** 2, axis=1)))) if 41 in shapes else float("nan")
     print(
         f"realtime_factor={headline['realtime_factor']:.2f} render_fps={headline['render_fps']:.1f} "
         f"realtime_21={results[21][0]:.2f} realtime_61={results[61][0]:.2f} shape_err_41_mm={err41:.1f}"

@@ -164,7 +164,9 @@ def cpd_register(
         prior: (N, D) nodes ``X`` of the previous frame (the mixture centroids), m.
         beta: width of the coherence kernel ``G``, m (how far the motion of one node drags its
             neighbours).
-        lam: CPD's regularisation weight lambda (smoothness of the displacement field).
+        lam: CPD's regularisation weight lambda (smoothness of the displacement field). It
+            enters as ``lam * sigma2`` next to a node's posterior mass (~M/N), so in metres
+            with sigma2 ~ 1e-5 m^2 it needs to be large (the default 1000) to matter.
         w: weight of the uniform outlier component, in [0, 1).
         max_iter: most EM iterations.
         tol: stop when no node moved more than this in an iteration, m.

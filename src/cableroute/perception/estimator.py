@@ -104,7 +104,9 @@ class CableStateEstimator:
         self.cable_radius = cable_radius
         self.voxel = voxel
         self.max_height = max_height
-        self.tracker = CableTracker(fixed_end=fe, cable_length=cable_length, n_nodes=n_nodes)
+        # the camera sees the cable's top surface: the centre line lies ~2/pi r below its centroid
+        self.tracker = CableTracker(fixed_end=fe, cable_length=cable_length, n_nodes=n_nodes,
+                                    axis_offset=2.0 / np.pi * cable_radius)
 
     def reset(self) -> None:
         """Forget the tracked cable (next frame re-initialises)."""

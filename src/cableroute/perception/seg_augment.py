@@ -227,7 +227,7 @@ def random_background(
         t = _smooth_noise((h, w), rng, scale=rng.uniform(2.0, 40.0))
     elif kind == "stripes":
         ang = rng.uniform(0, np.pi)
-        period = rng.uniform(8.0, 80.0)
+        period = rng.uniform(16.0, 80.0)
         p = xx * np.cos(ang) + yy * np.sin(ang)
         t = 0.5 + 0.5 * np.sin(2 * np.pi * p / period)
         if rng.random() < 0.5:
@@ -245,6 +245,9 @@ def random_background(
         period = rng.uniform(6.0, 25.0)
         t = 0.5 + 0.5 * np.sin(2 * np.pi * (r + warp) / period)
         t = 0.8 * t + 0.2 * _smooth_noise((h, w), rng, scale=2.0)
+    if kind != "plain" and rng.random() < 0.6:
+        # Real tables are mostly low-contrast; full-contrast thin stripes look like cables.
+        t = t * rng.uniform(0.15, 0.6)
     t = np.clip(t, 0.0, 1.0)[..., None]
     img = c1[None, None, :] * (1.0 - t) + c2[None, None, :] * t
     return np.clip(img, 0, 255).astype(np.uint8)

@@ -78,7 +78,7 @@ class _Quality:
     reason: str
 
 
-@dataclass
+@dataclass(eq=False)
 class CableTracker:
     """Tracks one cable clamped at ``fixed_end`` through a sequence of point clouds.
 
