@@ -40,23 +40,39 @@ def demo_input(demo) -> PrimitiveInput:
     """The policy input of a demonstration."""
     sc = scenario_from_dict(json.loads(str(demo.data["scenario"])))
     sd = json.loads(str(demo.data["step_json"]))
-    step = Step(**{**sd, "state_before": tuple(sd["state_before"]), "state_after": tuple(sd["state_after"])})
+    step = Step(
+        **{**sd, "state_before": tuple(sd["state_before"]), "state_after": tuple(sd["state_after"])}
+    )
     return PrimitiveInput(
-        demo.nodes, demo.fixtures, tuple(sc.fixture_points()), step,
-        holder_xy=tuple(demo.holder_xy) if demo.has_holder else None, cable_radius=sc.cable.radius,
+        demo.nodes,
+        demo.fixtures,
+        tuple(sc.fixture_points()),
+        step,
+        holder_xy=tuple(demo.holder_xy) if demo.has_holder else None,
+        cable_radius=sc.cable.radius,
     )
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--data", required=True, help="dataset folder (the one the weights were trained on)")
-    ap.add_argument("--max-sim", type=int, default=60, help="held-out demonstrations replayed in simulation")
+    ap.add_argument(
+        "--data", required=True, help="dataset folder (the one the weights were trained on)"
+    )
+    ap.add_argument(
+        "--max-sim", type=int, default=60, help="held-out demonstrations replayed in simulation"
+    )
     args = ap.parse_args()
 
     val_seeds = set(load_description("heatmap")["data"]["val_seeds"])
     demos = [d for d in load_dataset(args.data) if d.seed in val_seeds]
-    policies = {"heatmap": load_learned_policy("heatmap"), "regression": load_learned_policy("regression"), "rule": RulePolicy()}
-    print(f"held-out demonstrations: {len(demos)} ({', '.join(f'{k} {sum(d.kind == k for d in demos)}' for k in KINDS)})")
+    policies = {
+        "heatmap": load_learned_policy("heatmap"),
+        "regression": load_learned_policy("regression"),
+        "rule": RulePolicy(),
+    }
+    print(
+        f"held-out demonstrations: {len(demos)} ({', '.join(f'{k} {sum(d.kind == k for d in demos)}' for k in KINDS)})"
+    )
     rows: dict[tuple[str, str], dict[str, list]] = {}
     t0 = time.perf_counter()
     for i, d in enumerate(demos):
@@ -71,7 +87,9 @@ def main() -> None:
                 out = replay_demo(d.data, a.pick_xy, a.pick_yaw, a.place_xy)
                 r["ok"].append(bool(out.valid))
     wall = time.perf_counter() - t0
-    print(f"\n{'policy':<11}{'primitive':<9}{'n':>4}{'pick mean':>11}{'pick p90':>10}{'place mean':>12}{'place p90':>11}{'success':>10}{'far-off':>9}")
+    print(
+        f"\n{'policy':<11}{'primitive':<9}{'n':>4}{'pick mean':>11}{'pick p90':>10}{'place mean':>12}{'place p90':>11}{'success':>10}{'far-off':>9}"
+    )
     head: dict[str, float] = {}
     for name in policies:
         all_pick, all_place, all_ok = [], [], []
@@ -80,8 +98,10 @@ def main() -> None:
             if not r:
                 continue
             ok = f"{np.mean(r['ok']):.0%} ({len(r['ok'])})" if r["ok"] else "-"
-            print(f"{name:<11}{k:<9}{len(r['pick']):>4}{np.mean(r['pick']):>11.2f}{np.percentile(r['pick'], 90):>10.2f}"
-                  f"{np.mean(r['place']):>12.2f}{np.percentile(r['place'], 90):>11.2f}{ok:>10}{sum(r['far']):>9}")
+            print(
+                f"{name:<11}{k:<9}{len(r['pick']):>4}{np.mean(r['pick']):>11.2f}{np.percentile(r['pick'], 90):>10.2f}"
+                f"{np.mean(r['place']):>12.2f}{np.percentile(r['place'], 90):>11.2f}{ok:>10}{sum(r['far']):>9}"
+            )
             all_pick += r["pick"]
             all_place += r["place"]
             all_ok += r["ok"]
@@ -91,7 +111,9 @@ def main() -> None:
         head[f"{name}_place_cm"] = round(float(np.mean(all_place)), 2)
         if all_ok:
             head[f"{name}_success"] = round(float(np.mean(all_ok)), 3)
-    print(f"\n(errors in cm against the annotator's labels; success: one step replayed from the saved start; {wall:.0f} s)")
+    print(
+        f"\n(errors in cm against the annotator's labels; success: one step replayed from the saved start; {wall:.0f} s)"
+    )
     print(" ".join(f"{k}={v}" for k, v in head.items()))
 
 

@@ -20,7 +20,6 @@ from __future__ import annotations
 import argparse
 import os
 import time
-from dataclasses import replace
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -32,8 +31,12 @@ from cableroute.sim import CableWorld, SimCamera, make_robots  # noqa: E402
 
 
 def scenario(cable) -> Scenario:
-    return Scenario(name="bench", cable=cable, fixed_end=(-0.38, 0.0, 0.0),
-                    fixtures=(FixtureSpec("A", "single", (0.0, 0.03), (-1,)),))
+    return Scenario(
+        name="bench",
+        cable=cable,
+        fixed_end=(-0.38, 0.0, 0.0),
+        fixtures=(FixtureSpec("A", "single", (0.0, 0.03), (-1,)),),
+    )
 
 
 def manipulate(world: CableWorld) -> None:
@@ -80,7 +83,9 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="fewer presets/resolutions")
     args = ap.parse_args()
     presets = ["rope-red", "usb-red"] if args.quick else list(PRESETS)
-    resolutions = [21, 41, 61] if args.quick else [21, 31, 41, 51, 61]  # 6 mm rope: edges must exceed 12 mm
+    resolutions = (
+        [21, 41, 61] if args.quick else [21, 31, 41, 51, 61]
+    )  # 6 mm rope: edges must exceed 12 mm
     frames = 5 if args.quick else 20
 
     print(f"{'preset':<15}{'vertices':>9}{'realtime':>10}{'render_fps':>12}")
@@ -104,7 +109,11 @@ def main() -> None:
         nodes = shapes[n]
         err = 1000 * float(np.sqrt(np.mean(np.sum((nodes - ref_nodes) ** 2, axis=1))))
         print(f"{n:>9}{rt:>10.2f}{rt / base_rt:>12.2f}{err:>14.1f}")
-    err41 = 1000 * float(np.sqrt(np.mean(np.sum((shapes[41] - ref_nodes) ** 2, axis=1)))) if 41 in shapes else float("nan")
+    err41 = (
+        1000 * float(np.sqrt(np.mean(np.sum((shapes[41] - ref_nodes) ** 2, axis=1))))
+        if 41 in shapes
+        else float("nan")
+    )
     print(
         f"realtime_factor={headline['realtime_factor']:.2f} render_fps={headline['render_fps']:.1f} "
         f"realtime_21={results[21][0]:.2f} realtime_61={results[61][0]:.2f} shape_err_41_mm={err41:.1f}"

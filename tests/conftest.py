@@ -13,9 +13,13 @@ from cableroute.cables import PRESETS  # noqa: E402
 from cableroute.scenario import FixtureSpec, Scenario  # noqa: E402
 
 
-def straight_scenario(*fixtures: FixtureSpec, preset: str = "rope-red", name: str = "straight") -> Scenario:
+def straight_scenario(
+    *fixtures: FixtureSpec, preset: str = "rope-red", name: str = "straight"
+) -> Scenario:
     """A straight cable from (-0.38, 0) along +x with the given fixtures."""
-    return Scenario(name=name, cable=PRESETS[preset], fixed_end=(-0.38, 0.0, 0.0), fixtures=tuple(fixtures))
+    return Scenario(
+        name=name, cable=PRESETS[preset], fixed_end=(-0.38, 0.0, 0.0), fixtures=tuple(fixtures)
+    )
 
 
 @pytest.fixture

@@ -37,8 +37,20 @@ def test_scene_writes_png(tmp_path, capsys):
 @pytest.mark.slow
 def test_route_writes_json_record(tmp_path):
     path = tmp_path / "ep.json"
-    code = main(["route", "default", "--policy", "rule", "--seed", "1", "--json", str(path),
-                 "--video", str(tmp_path / "ep.gif")])
+    code = main(
+        [
+            "route",
+            "default",
+            "--policy",
+            "rule",
+            "--seed",
+            "1",
+            "--json",
+            str(path),
+            "--video",
+            str(tmp_path / "ep.gif"),
+        ]
+    )
     rec = json.loads(path.read_text())
     assert code == (0 if rec["success"] else 1)
     assert rec["policy"] == "rule" and rec["seed"] == 1 and rec["format_version"] == 1

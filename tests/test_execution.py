@@ -19,9 +19,16 @@ from tests.conftest import straight_scenario
 def make_executor(world, **config):
     robots = make_robots(world)
     return Executor(
-        robots, GroundTruthSource(world), world.fixture_points, RulePolicy(), ExecutionConfig(**config),
-        truth=GroundTruthSource(world), settle=world.run, monitor=world.reading,
-        monitor_reset=world.monitor.reset, cable_radius=world.scenario.cable.radius,
+        robots,
+        GroundTruthSource(world),
+        world.fixture_points,
+        RulePolicy(),
+        ExecutionConfig(**config),
+        truth=GroundTruthSource(world),
+        settle=world.run,
+        monitor=world.reading,
+        monitor_reset=world.monitor.reset,
+        cable_radius=world.scenario.cable.radius,
     )
 
 
@@ -38,7 +45,9 @@ def test_one_rule_cross_flips_exactly_the_targeted_fixture():
     assert len(plan) == 1 and plan.steps[0].fixture == "A"
     from cableroute.execution import EpisodeRecord
 
-    rec = ex.run_step(plan.steps[0], EpisodeRecord("t", "rule", "ground_truth", False, [-1, -1], ["A", "B"]))
+    rec = ex.run_step(
+        plan.steps[0], EpisodeRecord("t", "rule", "ground_truth", False, [-1, -1], ["A", "B"])
+    )
     after = spatial_state(world.cable_nodes(), world.fixture_positions()).signs
     assert tuple(after) == (-1, -1)  # A flipped, B untouched
     assert rec.reached and rec.failure_mode is None
@@ -66,7 +75,7 @@ def test_end_to_end_episode_record_matches_ground_truth(tmp_path):
     for step in rec.steps:
         assert step["step"]["fixture"] if isinstance(step, dict) else step.step["fixture"]
     assert rec.steps[0].state_before == rec.initial_state
-    for a, b in zip(rec.steps, rec.steps[1:]):
+    for a, b in zip(rec.steps, rec.steps[1:], strict=False):
         assert b.state_before == a.state_after  # consecutive steps chain
     assert rec.sim_time > 5.0 and rec.wall_time > 0.0
     json.dumps(rec.to_dict())  # serialisable

@@ -73,11 +73,22 @@ PRESETS: dict[str, CableSpec] = {
     "rope-orange": CableSpec("rope-orange", color=(0.98, 0.50, 0.08), **_THICK),
     "rope-blue": CableSpec("rope-blue", color=(0.10, 0.25, 0.85), **_THICK),
     "thin-rope-red": CableSpec(
-        "thin-rope-red", length=0.8, radius=0.0035, mass=0.025, young=4.0e5, friction=0.5,
+        "thin-rope-red",
+        length=0.8,
+        radius=0.0035,
+        mass=0.025,
+        young=4.0e5,
+        friction=0.5,
         color=(0.80, 0.10, 0.10),
     ),
     "usb-red": CableSpec(
-        "usb-red", length=0.8, radius=0.0025, mass=0.03, young=6.0e7, poisson=0.35, friction=0.4,
+        "usb-red",
+        length=0.8,
+        radius=0.0025,
+        mass=0.03,
+        young=6.0e7,
+        poisson=0.35,
+        friction=0.4,
         color=(0.75, 0.05, 0.08),
     ),
 }
@@ -91,7 +102,9 @@ def get_preset(name: str) -> CableSpec:
     try:
         return PRESETS[name]
     except KeyError:
-        raise KeyError(f"unknown cable preset {name!r}; known presets: {', '.join(PRESETS)}") from None
+        raise KeyError(
+            f"unknown cable preset {name!r}; known presets: {', '.join(PRESETS)}"
+        ) from None
 
 
 __all__ = ["CableSpec", "PRESETS", "DEFAULT_PRESET", "get_preset"]

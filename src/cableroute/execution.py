@@ -7,7 +7,7 @@ it, and classifies what went wrong with the paper's failure modes:
 
 - **A** over-stretching: the cable strain or a fixture's contact force exceeded its limit;
 - **B** slack and failed to cross: the step ended without the target side and nothing was
-  over-stretched;
+  over-stretched (or it also flipped another fixture: the planned intermediate state was missed);
 - **C** far-off prediction: the policy flagged its own prediction, or a pick found no cable;
 - **D** wrongly estimated cable state: the estimated spatial state differs from the truth.
 
@@ -99,9 +99,11 @@ class ExecutionConfig:
 
 @dataclass
 class StepRecord:
-    """What happened in one planned step (stretch + cross/insert)."""
+    """What happened in one planned step (stretch + cross/insert); ``number`` counts from 1
+    over the episode (closed loop re-plans, so ``step["index"]`` restarts at 0)."""
 
     step: dict[str, Any]
+    number: int = 0
     actions: list[dict[str, Any]] = field(default_factory=list)
     grasps: list[dict[str, Any]] = field(default_factory=list)
     monitor: dict[str, Any] = field(default_factory=dict)
@@ -110,6 +112,7 @@ class StepRecord:
     observed_after: list[int] = field(default_factory=list)
     confidence_after: float = 1.0
     reached: bool = False
+    disturbed: list[str] = field(default_factory=list)
     failure_mode: str | None = None
     detail: str = ""
     wall_time: float = 0.0
@@ -197,7 +200,9 @@ class Executor:
         self.source = source
         self.truth = truth
         self.fixture_points = tuple(fixture_points)
-        self.fixtures = np.array([p.position for p in self.fixture_points], dtype=float).reshape(-1, 2)
+        self.fixtures = np.array([p.position for p in self.fixture_points], dtype=float).reshape(
+            -1, 2
+        )
         self.goal = np.array([p.goal for p in self.fixture_points], dtype=np.int8)
         self.policy = policy
         self.config = config or ExecutionConfig()
@@ -286,6 +291,11 @@ class Executor:
         rec.observed_after = [int(v) for v in observed_after]
         rec.confidence_after = float(after_obs.confidence)
         rec.reached = bool(true_after[step.fixture_index] == step.target_sign)
+        rec.disturbed = [
+            self.fixture_points[i].name
+            for i in range(len(true_after))
+            if i != step.fixture_index and int(true_after[i]) != rec.state_before[i]
+        ]
         reading = self._monitor() if self._monitor is not None else None
         if reading is not None:
             rec.monitor = reading.to_dict() if hasattr(reading, "to_dict") else dict(reading)
@@ -296,12 +306,16 @@ class Executor:
 
     def _classify(self, rec: StepRecord, far_off: bool) -> tuple[str | None, str]:
         limits = self.config.limits
-        strain = float(rec.monitor.get("max_edge_strain", 0.0))
-        force = float(rec.monitor.get("max_fixture_force", 0.0))
+        # over-stretching is what the robots' pulling does: read the maxima while they held the
+        # cable when the monitor distinguishes them (the snap after a release is not a pull)
+        strain = float(rec.monitor.get("max_held_strain", rec.monitor.get("max_edge_strain", 0.0)))
+        force = float(rec.monitor.get("max_held_fixture_force", rec.monitor.get("max_fixture_force", 0.0)))
         if strain > limits.max_edge_strain or force > limits.max_fixture_force:
             return "A", f"over-stretching: strain {strain:.1%}, fixture force {force:.1f} N"
         if rec.observed_after != rec.state_after:
             return "D", "estimated spatial state differs from the ground truth"
+        if rec.reached and rec.disturbed:
+            return "B", f"the step also flipped {', '.join(rec.disturbed)}"
         if rec.reached:
             return None, ""
         if far_off:
@@ -342,11 +356,14 @@ class Executor:
                 record.failure_detail = record.error
             elif record.steps:
                 record.failure_mode = "B"
-                record.failure_detail = "the final state differs from the goal after the cable settled"
+                record.failure_detail = (
+                    "the final state differs from the goal after the cable settled"
+                )
         record.wall_time = time.perf_counter() - t0
         return record
 
     def _append(self, record: EpisodeRecord, rec: StepRecord) -> None:
+        rec.number = len(record.steps) + 1
         record.steps.append(rec)
         if self.on_step is not None:
             self.on_step(rec)

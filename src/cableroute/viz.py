@@ -19,7 +19,9 @@ NODE = (255, 210, 0)
 TEXT = (20, 20, 20)
 
 
-def _pixels(points_xyz: NDArray[np.floating], intr: CameraIntrinsics, pose: CameraPose, scale: float):
+def _pixels(
+    points_xyz: NDArray[np.floating], intr: CameraIntrinsics, pose: CameraPose, scale: float
+):
     u, v, _ = project_to_image(np.asarray(points_xyz, float).reshape(-1, 3), intr, pose)
     return np.stack([u * scale, v * scale], axis=1).round().astype(int)
 
@@ -59,34 +61,69 @@ def draw_state(
             cv2.circle(img, tuple(int(c) for c in p), thick + 1, NODE, -1, cv2.LINE_AA)
         cv2.circle(img, tuple(int(c) for c in px[0]), 3 * thick + 2, (0, 0, 0), thick, cv2.LINE_AA)
     if fixtures is not None and len(fixtures):
-        f3 = np.concatenate([np.asarray(fixtures, float), np.full((len(fixtures), 1), 0.05)], axis=1)
+        f3 = np.concatenate(
+            [np.asarray(fixtures, float), np.full((len(fixtures), 1), 0.05)], axis=1
+        )
         px = _pixels(f3, intrinsics, pose, scale)
         for i, p in enumerate(px):
             ok = signs is None or goal is None or int(signs[i]) == int(goal[i])
             colour = GOOD if ok else BAD
-            cv2.circle(img, tuple(int(c) for c in p), int(9 * scale) + 2, colour, thick, cv2.LINE_AA)
+            cv2.circle(
+                img, tuple(int(c) for c in p), int(9 * scale) + 2, colour, thick, cv2.LINE_AA
+            )
             label = names[i] if names is not None else str(i)
             if signs is not None:
                 label += " " + ("L" if int(signs[i]) > 0 else "R")
             if goal is not None:
                 label += "/" + ("L" if int(goal[i]) > 0 else "R")
             org = (int(p[0] + 12 * scale), int(p[1] - 8 * scale))
-            cv2.putText(img, label, org, cv2.FONT_HERSHEY_SIMPLEX, 0.45 * scale + 0.1, colour, thick, cv2.LINE_AA)
+            cv2.putText(
+                img,
+                label,
+                org,
+                cv2.FONT_HERSHEY_SIMPLEX,
+                0.45 * scale + 0.1,
+                colour,
+                thick,
+                cv2.LINE_AA,
+            )
     y = int(18 * scale) + 4
     for line in lines:
-        cv2.putText(img, line, (8, y), cv2.FONT_HERSHEY_SIMPLEX, 0.45 * scale + 0.1, (255, 255, 255), thick + 2, cv2.LINE_AA)
-        cv2.putText(img, line, (8, y), cv2.FONT_HERSHEY_SIMPLEX, 0.45 * scale + 0.1, TEXT, thick, cv2.LINE_AA)
+        cv2.putText(
+            img,
+            line,
+            (8, y),
+            cv2.FONT_HERSHEY_SIMPLEX,
+            0.45 * scale + 0.1,
+            (255, 255, 255),
+            thick + 2,
+            cv2.LINE_AA,
+        )
+        cv2.putText(
+            img,
+            line,
+            (8, y),
+            cv2.FONT_HERSHEY_SIMPLEX,
+            0.45 * scale + 0.1,
+            TEXT,
+            thick,
+            cv2.LINE_AA,
+        )
         y += int(18 * scale) + 4
     return img
 
 
-def depth_to_rgb(depth: NDArray[np.floating], near: float | None = None, far: float | None = None) -> NDArray[np.uint8]:
+def depth_to_rgb(
+    depth: NDArray[np.floating], near: float | None = None, far: float | None = None
+) -> NDArray[np.uint8]:
     """Colour-map a depth image (m) for display; NaN shown black."""
     d = np.asarray(depth, dtype=np.float64)
     finite = np.isfinite(d)
     lo = near if near is not None else (np.nanpercentile(d[finite], 1) if finite.any() else 0.0)
     hi = far if far is not None else (np.nanpercentile(d[finite], 99) if finite.any() else 1.0)
     norm = np.clip((np.nan_to_num(d, nan=hi) - lo) / max(hi - lo, 1e-6), 0, 1)
-    img = cv2.applyColorMap((255 * (1 - norm)).astype(np.uint8), cv2.COLORMAP_VIRIDIS)[..., ::-1].copy()
+    img = cv2.applyColorMap((255 * (1 - norm)).astype(np.uint8), cv2.COLORMAP_VIRIDIS)[
+        ..., ::-1
+    ].copy()
     img[~finite] = 0
     return img

@@ -42,9 +42,13 @@ def test_failed_grasp_is_reported_not_raised():
     env = make()
     try:
         env.reset(seed=0)
-        action = {"kind": 1, "pick": np.array([0.45, -0.35], np.float32),
-                  "place": np.array([0.0, 0.0], np.float32), "use_holder": 0,
-                  "holder": np.zeros(2, np.float32)}
+        action = {
+            "kind": 1,
+            "pick": np.array([0.45, -0.35], np.float32),
+            "place": np.array([0.0, 0.0], np.float32),
+            "use_holder": 0,
+            "holder": np.zeros(2, np.float32),
+        }
         _, reward, terminated, _, info = env.step(action)
         assert info["grasp"]["success"] is False and "no cable" in info["grasp"]["message"]
         assert reward == 0.0 and not terminated

@@ -15,6 +15,7 @@ from cableroute.perception.seg_data import (
     frame_indices,
     generate_synthetic,
     masks_from_frames,
+    random_crop,
     read_depth,
     read_mask,
     read_meta,
@@ -119,3 +120,38 @@ def test_score_segmenter_against_ground_truth(tmp_path) -> None:
     assert score_segmenter(Perfect(tmp_path), tmp_path).mean_iou == 1.0
     s = score_segmenter(Empty(), tmp_path, reference="masks")
     assert s.dataset_iou == 0.0 and len(s.per_frame) == 3
+
+
+def test_random_crop_centres_on_cable_and_rescales() -> None:
+    rgb = np.zeros((120, 160, 3), np.uint8)
+    mask = np.zeros((120, 160), bool)
+    mask[60:68, 20:140] = True  # an 8 px wide horizontal band
+    rgb[mask] = (220, 20, 20)
+    for seed in range(5):
+        img, m = random_crop(rgb, mask, np.random.default_rng(seed), (32, 48), cable_bias=1.0)
+        assert img.shape == (32, 48, 3) and m.shape == (32, 48) and m.dtype == bool
+        assert m.any()  # a crop centred near a cable pixel contains the cable
+        # scale 1: the crop is a plain cut, the band keeps its 8 px width
+        assert m.sum(axis=0).max() == 8
+    _, half = random_crop(
+        rgb, mask, np.random.default_rng(0), (32, 48), scale_range=(0.5, 0.5), cable_bias=1.0
+    )
+    assert half.sum(axis=0).max() == 4  # half scale: half as wide, unbiased
+    # a crop larger than the frame is zero-padded
+    img, m = random_crop(rgb, mask, np.random.default_rng(0), (200, 200), cable_bias=0.0)
+    assert img.shape == (200, 200, 3) and m.sum() == mask.sum()
+
+
+def test_dataset_crops_and_repeats(tmp_path) -> None:
+    generate_synthetic(tmp_path, 3, seed=2, shape=(72, 96))
+    ds = SegmentationDataset(
+        tmp_path, image_size=(72, 96), seed=0, crop=(32, 32), scale_range=(0.5, 1.0), repeats=2
+    )
+    assert len(ds) == 6
+    x, y = ds[4]
+    assert x.shape == (3, 32, 32) and y.shape == (1, 32, 32)
+    # the two passes over a frame are augmented differently, each reproducibly
+    assert not np.array_equal(ds[1][0].numpy(), ds[4][0].numpy())
+    assert np.array_equal(ds[4][0].numpy(), x.numpy())
+    with pytest.raises(PerceptionError):
+        SegmentationDataset(tmp_path, scale_range=(0.0, 1.0))

@@ -131,3 +131,33 @@ def test_color_filter_segmenter_interface(data_dir) -> None:
     m = seg.predict(rgb)
     assert m.shape == rgb.shape[:2] and m.dtype == bool and m.any()
     assert np.array_equal(seg.predict_proba(rgb) > 0.5, m)
+
+
+def test_crop_training_with_unshuffle_stem_runs_full_frame(data_dir, tmp_path) -> None:
+    opts = {**TINY, "image_size": (48, 64)}
+    rep = train_segmentation(
+        data_dir,
+        tmp_path,
+        epochs=2,
+        seed=1,
+        crop=(32, 32),
+        scale_range=(0.5, 1.0),
+        unshuffle=2,
+        repeats=2,
+        cable_bias=0.5,
+        p_background=0.3,
+        **opts,
+    )
+    cfg = json.loads(rep.config_path.read_text())
+    assert cfg["architecture"]["unshuffle"] == 2
+    assert cfg["train_config"]["crop"] == [32, 32] and cfg["train_config"]["repeats"] == 2
+    assert cfg["train_config"]["p_background"] == 0.3
+    assert "crop=(32, 32)" in cfg["train_command"]
+    seg = Segmenter.from_checkpoint(rep.weights_path)
+    rgb = read_rgb(data_dir / "frames" / "000000.png")  # 72x96: resized to 48x64 and back
+    assert seg.predict(rgb).shape == (72, 96)
+    # resuming checks the new config fields too
+    with pytest.raises(PerceptionError):
+        train_segmentation(
+            data_dir, tmp_path, epochs=3, seed=1, crop=(16, 16), unshuffle=2, repeats=2, **opts
+        )

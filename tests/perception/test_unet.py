@@ -59,3 +59,22 @@ def test_output_starts_at_cable_prior() -> None:
     with torch.inference_mode():
         p = torch.sigmoid(net(torch.rand(2, 3, 32, 48)))
     assert 0.005 < float(p.mean()) < 0.1
+
+
+def test_unshuffle_stem_keeps_full_resolution() -> None:
+    net = UNet(base=4, depth=2, unshuffle=2).eval()
+    with torch.inference_mode():
+        y = net(torch.rand(1, 3, 48, 64))
+    assert y.shape == (1, 1, 48, 64)
+    assert net.inc[0].in_channels == 12 and net.head.out_channels == 4
+    cfg = net.arch_config()
+    assert cfg["unshuffle"] == 2
+    copy = build_unet(cfg).eval()
+    copy.load_state_dict(net.state_dict())
+    x = torch.rand(1, 3, 32, 32)
+    with torch.inference_mode():
+        assert torch.equal(net(x), copy(x))
+        with pytest.raises(ValueError):
+            net(torch.rand(1, 3, 33, 32))
+    # configs without the key (older weights) build the plain U-Net
+    assert build_unet({"base": 4, "depth": 2}).unshuffle == 1

@@ -30,14 +30,32 @@ TINY = AnnotatorConfig(n_stretch=1, n_route=1, n_fixtures=(1, 2), advance_prob=0
 
 def _fake_demo(seed: int, kind: str = "cross") -> dict:
     return {
-        "kind": kind, "seed": seed, "nodes": np.zeros((50, 3)), "fixtures": np.zeros((2, 2)),
-        "fixture_kind": np.array(["single", "single"]), "fixture_group": np.array([0, 1]),
-        "target_index": 1, "target_sign": -1, "holder_xy": np.array([np.nan, np.nan]),
-        "pick": np.array([0.1, 0.2]), "place": np.array([0.3, 0.4]), "pick_yaw": 0.0,
-        "pick_node": 3, "score": 0.02, "valid": True, "reached": True,
-        "candidates": np.zeros((1, 5)), "candidate_scores": np.zeros(1), "strain": 0.0,
-        "force": 0.0, "start_state": np.zeros(10), "held_vertices": np.zeros(0, dtype=int),
-        "held_eq": np.zeros((0, 3)), "held_yaw": 0.0, "scenario": "{}", "step_json": "{}",
+        "kind": kind,
+        "seed": seed,
+        "nodes": np.zeros((50, 3)),
+        "fixtures": np.zeros((2, 2)),
+        "fixture_kind": np.array(["single", "single"]),
+        "fixture_group": np.array([0, 1]),
+        "target_index": 1,
+        "target_sign": -1,
+        "holder_xy": np.array([np.nan, np.nan]),
+        "pick": np.array([0.1, 0.2]),
+        "place": np.array([0.3, 0.4]),
+        "pick_yaw": 0.0,
+        "pick_node": 3,
+        "score": 0.02,
+        "valid": True,
+        "reached": True,
+        "candidates": np.zeros((1, 5)),
+        "candidate_scores": np.zeros(1),
+        "strain": 0.0,
+        "force": 0.0,
+        "start_state": np.zeros(10),
+        "held_vertices": np.zeros(0, dtype=int),
+        "held_eq": np.zeros((0, 3)),
+        "held_yaw": 0.0,
+        "scenario": "{}",
+        "step_json": "{}",
     }
 
 
@@ -68,7 +86,10 @@ def test_slack_of_straight_and_wavy_cables():
     wavy = np.c_[x, 0.03 * np.sin(40 * x)]
     assert _slack(wavy, np.array([[0.9, 0.9]]), wavy[-1]) > 0.2
     # a fixture the cable wraps round is part of the taut path: a V round it has no slack
-    v = np.r_[np.c_[np.linspace(0, 0.2, 25), np.linspace(0, 0.2, 25)], np.c_[np.linspace(0.2, 0.4, 25), np.linspace(0.2, 0, 25)]]
+    v = np.r_[
+        np.c_[np.linspace(0, 0.2, 25), np.linspace(0, 0.2, 25)],
+        np.c_[np.linspace(0.2, 0.4, 25), np.linspace(0.2, 0, 25)],
+    ]
     assert _slack(v, np.array([[0.2, 0.21]]), v[-1]) == pytest.approx(0.0, abs=0.03)
     assert _slack(v, np.array([[0.9, 0.9]]), v[-1]) > 0.35  # without the fixture: slack
 
@@ -95,7 +116,9 @@ def test_ray_local_gives_the_same_dataset(tmp_path):
     cfg = AnnotatorConfig(n_stretch=1, n_route=1, n_fixtures=(1, 1), advance_prob=0.0)
     a = generate_dataset(tmp_path / "local", [0, 2], config=cfg, workers=1, progress=False)
     try:
-        b = generate_dataset(tmp_path / "ray", [0, 2], config=cfg, workers=1, ray_address="local", progress=False)
+        b = generate_dataset(
+            tmp_path / "ray", [0, 2], config=cfg, workers=1, ray_address="local", progress=False
+        )
     finally:
         ray.shutdown()
     key = sorted((r["seed"], json.dumps(r.get("scores", {}), sort_keys=True)) for r in a)

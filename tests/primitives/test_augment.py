@@ -25,7 +25,9 @@ def _sample() -> StateSample:
     nodes = np.c_[-0.35 + 0.6 * t, 0.08 * np.sin(3 * t), np.zeros(50)]
     fixtures = np.array([[-0.1, 0.1], [0.1, -0.04], [0.2, 0.08]])
     pick = nodes[30, :2].copy()
-    return StateSample(nodes, fixtures, 1, -1, "cross", np.array([-0.05, 0.06]), pick, np.array([0.12, 0.01]))
+    return StateSample(
+        nodes, fixtures, 1, -1, "cross", np.array([-0.05, 0.06]), pick, np.array([0.12, 0.01])
+    )
 
 
 def _signs(s: StateSample) -> np.ndarray:
@@ -54,7 +56,9 @@ def test_mirror_canvas_equals_flipped_canvas():
     m = mirror_x(s)
 
     def canvas(x):
-        return render_canvas_arrays(x.nodes, x.fixtures, x.target_index, x.target_sign, x.kind, x.holder_xy)
+        return render_canvas_arrays(
+            x.nodes, x.fixtures, x.target_index, x.target_sign, x.kind, x.holder_xy
+        )
 
     assert np.allclose(canvas(m)[2:9], canvas(s)[2:9, :, ::-1], atol=1e-5)
 
@@ -70,7 +74,9 @@ def test_rotation_consistency():
     u = desired_side(s.nodes, s.fixtures[1], s.target_sign)
     assert np.allclose(desired_side(r.nodes, r.fixtures[1], r.target_sign), rot @ u)
     # distances are kept: the pick stays on the cable, the place as far from the target
-    assert np.isclose(np.linalg.norm(r.place - r.fixtures[1]), np.linalg.norm(s.place - s.fixtures[1]))
+    assert np.isclose(
+        np.linalg.norm(r.place - r.fixtures[1]), np.linalg.norm(s.place - s.fixtures[1])
+    )
     # a quarter turn of the state is a quarter turn of the canvas (blob channels)
     q = rotate(s, math.pi / 2)
     a = render_canvas_arrays(s.nodes, s.fixtures, 1, s.target_sign, "cross", s.holder_xy)

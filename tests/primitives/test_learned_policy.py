@@ -37,7 +37,9 @@ def _input(name: str = "default", holder=None) -> PrimitiveInput:
     pts = sc.fixture_points()
     st = spatial_state(nodes, fx, cable_radius=sc.cable.radius)
     plan = plan_route(st.signs, sc.goal_signs(), pts)
-    return PrimitiveInput(nodes, fx, pts, plan.steps[0], holder_xy=holder, cable_radius=sc.cable.radius)
+    return PrimitiveInput(
+        nodes, fx, pts, plan.steps[0], holder_xy=holder, cable_radius=sc.cable.radius
+    )
 
 
 @pytest.mark.parametrize("name", ["heatmap", "regression"])
@@ -88,7 +90,10 @@ class _Const(torch.nn.Module):
 
 
 def test_far_off_on_flat_heatmap():
-    desc = {"canvas": {"size": 64, "extent": 1.0}, "far_off": {"min_peak": 0.01, "max_pick_distance": 0.03}}
+    desc = {
+        "canvas": {"size": 64, "extent": 1.0},
+        "far_off": {"min_peak": 0.01, "max_pick_distance": 0.03},
+    }
     inp = _input()
     flat = HeatmapPolicy(_Const(torch.zeros(2, 64, 64)), desc).act(inp, "stretch")
     assert flat.far_off and flat.info["pick_peak"] == pytest.approx(1 / 4096)
@@ -111,7 +116,10 @@ def test_untrained_nets_give_valid_actions():
     torch.manual_seed(0)
     desc = {"canvas": {"size": 64, "extent": 1.0}}
     inp = _input("paper-2")
-    for pol in (HeatmapPolicy(HeatmapNet(len(CHANNELS)), desc), RegressionPolicy(RegressionNet(len(CHANNELS), hidden=64), desc)):
+    for pol in (
+        HeatmapPolicy(HeatmapNet(len(CHANNELS)), desc),
+        RegressionPolicy(RegressionNet(len(CHANNELS), hidden=64), desc),
+    ):
         for kind in ("stretch", "cross", "insert"):
             a = pol.act(inp, kind)
             assert 1 <= a.pick_node < 50 and np.all(np.isfinite(a.place_xy))

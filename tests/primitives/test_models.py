@@ -53,7 +53,12 @@ def test_heatmap_net_overfits_one_batch():
     net = HeatmapNet(C, width=8)
     x = torch.rand(4, C, 16, 16)
     y = torch.from_numpy(
-        np.stack([np.stack([heatmap_target(p, 16, 1.0), heatmap_target(-p, 16, 1.0)]) for p in np.random.default_rng(0).uniform(-0.4, 0.4, (4, 2))])
+        np.stack(
+            [
+                np.stack([heatmap_target(p, 16, 1.0), heatmap_target(-p, 16, 1.0)])
+                for p in np.random.default_rng(0).uniform(-0.4, 0.4, (4, 2))
+            ]
+        )
     )
     opt = torch.optim.Adam(net.parameters(), lr=3e-3)
     first = heatmap_loss(net(x), y).item()

@@ -24,8 +24,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--policy", default=None, help="policy (default: the best available)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--perception", default="ground_truth", choices=["ground_truth", "estimated"])
-    p.add_argument("--open-loop", action="store_true", help="the paper's open-loop protocol (default: closed loop)")
-    p.add_argument("--out", default="out/demo", help="output prefix: writes PREFIX.mp4/.gif, .png, .json")
+    p.add_argument(
+        "--open-loop",
+        action="store_true",
+        help="the paper's open-loop protocol (default: closed loop)",
+    )
+    p.add_argument(
+        "--out", default="out/demo", help="output prefix: writes PREFIX.mp4/.gif, .png, .json"
+    )
     p.add_argument("--gif", action="store_true", help="write a GIF instead of an MP4")
 
 
@@ -38,12 +44,20 @@ def run(args: argparse.Namespace) -> int:
     policy = args.policy or best_policy()
     prefix = Path(args.out)
     video = prefix.with_suffix(".gif" if args.gif else ".mp4")
-    print(f"cableroute demo: scenario {args.scenario}, policy {policy}, perception {args.perception}, "
-          f"{'open' if args.open_loop else 'closed'} loop", file=sys.stderr)
+    print(
+        f"cableroute demo: scenario {args.scenario}, policy {policy}, perception {args.perception}, "
+        f"{'open' if args.open_loop else 'closed'} loop",
+        file=sys.stderr,
+    )
     out = run_episode(
-        args.scenario, policy, seed=args.seed, perception=args.perception,
+        args.scenario,
+        policy,
+        seed=args.seed,
+        perception=args.perception,
         config=ExecutionConfig(closed_loop=not args.open_loop),
-        video=video, picture=prefix.with_suffix(".png"), on_step=print_step,
+        video=video,
+        picture=prefix.with_suffix(".png"),
+        on_step=print_step,
     )
     rec = out.record
     print("plan:", file=sys.stderr)
@@ -51,5 +65,8 @@ def run(args: argparse.Namespace) -> int:
         print("  " + line, file=sys.stderr)
     print_outcome(rec)
     prefix.with_suffix(".json").write_text(json.dumps(rec.to_dict(), indent=1))
-    print(f"video: {out.video}\npicture: {out.picture}\nrecord: {prefix.with_suffix('.json')}", file=sys.stderr)
+    print(
+        f"video: {out.video}\npicture: {out.picture}\nrecord: {prefix.with_suffix('.json')}",
+        file=sys.stderr,
+    )
     return 0 if rec.success else 1

@@ -15,7 +15,9 @@ HELP = "print the plan of a scenario"
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("scenario", help="shipped scenario name or path to a .toml file")
-    p.add_argument("--seed", type=int, default=None, help="trial seed (jitter); default: unjittered")
+    p.add_argument(
+        "--seed", type=int, default=None, help="trial seed (jitter); default: unjittered"
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -28,12 +30,18 @@ def run(args: argparse.Namespace) -> int:
     sc = trial_scenario(load_scenario(args.scenario), args.seed)
     world = CableWorld(sc)
     points = world.fixture_points
-    state = spatial_state(world.cable_nodes(), world.fixture_positions(), cable_radius=sc.cable.radius)
-    plan = plan_route(state, sc.goal_signs(), points, fixed_end_xy=sc.fixed_end[:2], cable_length=sc.cable.length)
+    state = spatial_state(
+        world.cable_nodes(), world.fixture_positions(), cable_radius=sc.cable.radius
+    )
+    plan = plan_route(
+        state, sc.goal_signs(), points, fixed_end_xy=sc.fixed_end[:2], cable_length=sc.cable.length
+    )
     print(f"scenario {sc.name}: {len(points)} fixture points")
     for i, p in enumerate(points):
         flag = "" if state.confident[i] else f"  (uncertain: {state.reasons[i]})"
-        print(f"  {p.name:<12} now {sign_word(int(state.signs[i])):<5} goal {sign_word(p.goal)}{flag}")
+        print(
+            f"  {p.name:<12} now {sign_word(int(state.signs[i])):<5} goal {sign_word(p.goal)}{flag}"
+        )
     print(f"plan ({len(plan)} steps):")
     for line in plan.describe().splitlines():
         print("  " + line)

@@ -42,9 +42,13 @@ def add_annotate_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, help="dataset folder (created; resumed if it exists)")
     p.add_argument("--seeds", default="0:100", help="annotator seeds: N (0..N-1) or START:END")
     p.add_argument("--workers", type=int, default=2, help="local worker processes (default 2)")
-    p.add_argument("--ray-address", default=None, help="run on a Ray cluster (auto, host:port, or local)")
+    p.add_argument(
+        "--ray-address", default=None, help="run on a Ray cluster (auto, host:port, or local)"
+    )
     p.add_argument("--n-stretch", type=int, default=4, help="stretch candidates per demonstration")
-    p.add_argument("--n-route", type=int, default=4, help="cross/insert candidates per demonstration")
+    p.add_argument(
+        "--n-route", type=int, default=4, help="cross/insert candidates per demonstration"
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -57,13 +61,19 @@ def run_annotate(args: argparse.Namespace) -> int:
     cfg = AnnotatorConfig(n_stretch=args.n_stretch, n_route=args.n_route)
     t0 = time.perf_counter()
     res = generate_dataset(
-        args.out, _seed_range(args.seeds), config=cfg, workers=args.workers,
-        ray_address=args.ray_address, progress=not args.no_progress,
+        args.out,
+        _seed_range(args.seeds),
+        config=cfg,
+        workers=args.workers,
+        ray_address=args.ray_address,
+        progress=not args.no_progress,
     )
     files = sum(len(r["files"]) for r in res)
     errors = sum(bool(r["error"]) for r in res)
-    print(f"annotated {len(res)} seeds ({files} demonstrations, {errors} errors) in "
-          f"{time.perf_counter() - t0:.0f} s -> {args.out}")
+    print(
+        f"annotated {len(res)} seeds ({files} demonstrations, {errors} errors) in "
+        f"{time.perf_counter() - t0:.0f} s -> {args.out}"
+    )
     return 0
 
 
@@ -71,14 +81,23 @@ def add_train_arguments(p: argparse.ArgumentParser) -> None:
     """Options of ``cableroute train primitives``."""
     p.add_argument("data", help="dataset folder written by `cableroute annotate`")
     p.add_argument("--model", choices=("heatmap", "regression", "both"), default="both")
-    p.add_argument("--out", default="runs/primitives", help="output folder (one sub-folder per model)")
+    p.add_argument(
+        "--out", default="runs/primitives", help="output folder (one sub-folder per model)"
+    )
     p.add_argument("--epochs", type=int, default=40)
     p.add_argument("--batch-size", type=int, default=32)
-    p.add_argument("--lr", type=float, default=2e-3)
+    p.add_argument("--lr", type=float, default=None, help="default: 2e-3 heatmap, 5e-4 regression")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--threads", type=int, default=1, help="torch CPU threads (1 is fastest on a busy 2-core machine)")
+    p.add_argument(
+        "--threads",
+        type=int,
+        default=1,
+        help="torch CPU threads (1 is fastest on a busy 2-core machine)",
+    )
     p.add_argument("--no-resume", action="store_true", help="ignore an existing checkpoint")
-    p.add_argument("--install", action="store_true", help="copy the final weights into cableroute/weights/")
+    p.add_argument(
+        "--install", action="store_true", help="copy the final weights into cableroute/weights/"
+    )
     p.add_argument("--no-progress", action="store_true")
 
 
@@ -96,13 +115,23 @@ def run_train(args: argparse.Namespace) -> int:
     for m in models:
         out = Path(args.out) / m
         desc = train_primitives(
-            args.data, out, model=m, epochs=args.epochs, batch_size=args.batch_size, lr=args.lr,
-            seed=args.seed, resume=not args.no_resume, progress=not args.no_progress,
-            threads=args.threads, command=command,
+            args.data,
+            out,
+            model=m,
+            epochs=args.epochs,
+            batch_size=args.batch_size,
+            lr=args.lr,
+            seed=args.seed,
+            resume=not args.no_resume,
+            progress=not args.no_progress,
+            threads=args.threads,
+            command=command,
         )
         err = desc["val_errors_cm"].get("all", {})
-        print(f"{m}: val pick {err.get('pick_mean', float('nan'))} cm, place "
-              f"{err.get('place_mean', float('nan'))} cm ({desc['wall_time_s']} s) -> {out}")
+        print(
+            f"{m}: val pick {err.get('pick_mean', float('nan'))} cm, place "
+            f"{err.get('place_mean', float('nan'))} cm ({desc['wall_time_s']} s) -> {out}"
+        )
         if args.install:
             dest = Path(str(resources.files("cableroute") / "weights"))
             dest.mkdir(parents=True, exist_ok=True)

@@ -33,15 +33,22 @@ def print_step(rec) -> None:
     s = rec.step
     outcome = "ok" if rec.failure_mode is None else f"failure {rec.failure_mode}: {rec.detail}"
     strain = rec.monitor.get("max_edge_strain", 0.0)
-    print(f"  step {s['index'] + 1}: {s['primitive']:<6} {s['fixture']:<10} -> {outcome} "
-          f"(max strain {strain:.1%}, {rec.wall_time:.1f} s)", file=sys.stderr, flush=True)
+    print(
+        f"  step {rec.number}: {s['primitive']:<6} {s['fixture']:<10} -> {outcome} "
+        f"(max strain {strain:.1%}, {rec.wall_time:.1f} s)",
+        file=sys.stderr,
+        flush=True,
+    )
 
 
 def print_outcome(record) -> None:
     """The outcome summary line(s)."""
     verdict = "SUCCESS" if record.success else f"FAILED (mode {record.failure_mode or '-'})"
-    print(f"{record.scenario} / {record.policy}: {verdict} in {len(record.steps)} steps, "
-          f"{record.wall_time:.1f} s wall, {record.sim_time:.1f} s simulated", file=sys.stderr)
+    print(
+        f"{record.scenario} / {record.policy}: {verdict} in {len(record.steps)} steps, "
+        f"{record.wall_time:.1f} s wall, {record.sim_time:.1f} s simulated",
+        file=sys.stderr,
+    )
     if record.failure_detail or record.error:
         print(f"  {record.error or record.failure_detail}", file=sys.stderr)
 
@@ -50,11 +57,19 @@ def run(args: argparse.Namespace) -> int:
     from cableroute.evaluation.episode import run_episode
     from cableroute.execution import ExecutionConfig
 
-    print(f"routing {args.scenario} with the {args.policy} policy (seed {args.seed}) ...", file=sys.stderr)
+    print(
+        f"routing {args.scenario} with the {args.policy} policy (seed {args.seed}) ...",
+        file=sys.stderr,
+    )
     out = run_episode(
-        args.scenario, args.policy, seed=args.seed, perception=args.perception,
+        args.scenario,
+        args.policy,
+        seed=args.seed,
+        perception=args.perception,
         config=ExecutionConfig(closed_loop=args.closed_loop),
-        video=args.video, picture=args.picture, on_step=print_step,
+        video=args.video,
+        picture=args.picture,
+        on_step=print_step,
     )
     print_outcome(out.record)
     text = json.dumps(out.record.to_dict(), indent=1)

@@ -22,5 +22,7 @@ def run(args: argparse.Namespace) -> int:
     for name in list_scenarios():
         sc = load_scenario(name)
         kinds = ", ".join(f"{f.name}:{f.kind}" for f in sc.fixtures)
-        print(f"{name:<10} {sc.cable.name:<14} {kinds}  {sc.description.splitlines()[0] if sc.description else ''}")
+        print(
+            f"{name:<10} {sc.cable.name:<14} {kinds}  {sc.description.splitlines()[0] if sc.description else ''}"
+        )
     return 0

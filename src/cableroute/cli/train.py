@@ -6,6 +6,10 @@ Examples::
     # masks, then train the U-Net (resumes from the latest checkpoint)
     cableroute train record-segmentation --out out/segdata --clips 36
     cableroute train segmentation --data out/segdata --out out/unet --epochs 12
+    # the shipped weights: 640x480 frames, crops, full-resolution U-Net (docs/perception.md)
+    cableroute train record-segmentation --out out/segdata640 --clips 72 --width 640 --height 480
+    cableroute train segmentation --data out/segdata640 --out out/unet --epochs 36 \
+        --image-size 480 640 --crop 192 192 --scale-range 0.35 1.25 --unshuffle 2
     # your own frames of a unicolour cable: put PNGs in FOLDER/frames/, then
     cableroute train segmentation --data FOLDER --out out/unet --make-masks
     # learned primitives on annotated demonstrations (see `cableroute annotate`)
@@ -23,11 +27,15 @@ HELP = "train the segmentation U-Net or the learned primitives"
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     sub = p.add_subparsers(dest="what", required=True)
-    rec = sub.add_parser("record-segmentation", help="record simulated red-rope frames for the U-Net")
+    rec = sub.add_parser(
+        "record-segmentation", help="record simulated red-rope frames for the U-Net"
+    )
     rec.add_argument("--out", required=True, help="data set folder (resumable)")
     rec.add_argument("--clips", type=int, default=36)
     rec.add_argument("--frames-per-clip", type=int, default=10)
     rec.add_argument("--seed", type=int, default=0)
+    rec.add_argument("--width", type=int, default=320, help="frame width, px")
+    rec.add_argument("--height", type=int, default=240, help="frame height, px")
     seg = sub.add_parser("segmentation", help="train the U-Net on a data set folder")
     seg.add_argument("--data", required=True, help="folder with frames/ (and masks/, meta.json)")
     seg.add_argument("--out", required=True, help="output folder (checkpoints/, unet_seg.pt/.json)")
@@ -35,8 +43,57 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     seg.add_argument("--batch-size", type=int, default=4)
     seg.add_argument("--lr", type=float, default=5e-3)
     seg.add_argument("--seed", type=int, default=0)
-    seg.add_argument("--make-masks", action="store_true",
-                     help="first make masks/ from frames/ with the red-rope colour filter")
+    seg.add_argument(
+        "--image-size",
+        type=int,
+        nargs=2,
+        default=(240, 320),
+        metavar=("H", "W"),
+        help="full-frame network input (validation, inference), px",
+    )
+    seg.add_argument(
+        "--crop",
+        type=int,
+        nargs=2,
+        default=None,
+        metavar=("H", "W"),
+        help="train on random crops of this size (biased to the cable)",
+    )
+    seg.add_argument(
+        "--scale-range",
+        type=float,
+        nargs=2,
+        default=(1.0, 1.0),
+        metavar=("MIN", "MAX"),
+        help="random rescaling of the crops (< 1: thinner)",
+    )
+    seg.add_argument(
+        "--unshuffle",
+        type=int,
+        default=1,
+        help="space-to-depth factor of the U-Net stem (2: full-res in/out, 1/2 cost)",
+    )
+    seg.add_argument("--base", type=int, default=8, help="U-Net channels of the first level")
+    seg.add_argument("--depth", type=int, default=4, help="U-Net pooling steps")
+    seg.add_argument("--repeats", type=int, default=1, help="passes over the frames per epoch")
+    seg.add_argument(
+        "--cable-bias",
+        type=float,
+        default=0.8,
+        help="probability that a crop is centred on the cable",
+    )
+    seg.add_argument("--p-recolor", type=float, default=0.8, help="probability of recolouring")
+    seg.add_argument(
+        "--p-background", type=float, default=0.6, help="probability of replacing the background"
+    )
+    seg.add_argument("--val-fraction", type=float, default=0.1)
+    seg.add_argument("--workers", type=int, default=0, help="DataLoader worker processes")
+    seg.add_argument("--threads", type=int, default=2, help="torch threads")
+    seg.add_argument(
+        "--make-masks",
+        action="store_true",
+        help="first make masks/ from frames/ with the red-rope colour filter",
+    )
     seg.add_argument("--no-resume", action="store_true", help="start from scratch")
     prim = sub.add_parser("primitives", help="train a learned primitive policy")
     try:
@@ -52,8 +109,14 @@ def run(args: argparse.Namespace) -> int:
     if args.what == "record-segmentation":
         from cableroute.sim.seg_recording import record_segmentation_data
 
-        out = record_segmentation_data(args.out, clips=args.clips, frames_per_clip=args.frames_per_clip,
-                                       seed=args.seed)
+        out = record_segmentation_data(
+            args.out,
+            clips=args.clips,
+            frames_per_clip=args.frames_per_clip,
+            seed=args.seed,
+            width=args.width,
+            height=args.height,
+        )
         print(f"segmentation data: {out}", file=sys.stderr)
         return 0
     if args.what == "segmentation":
@@ -62,8 +125,29 @@ def run(args: argparse.Namespace) -> int:
 
         if args.make_masks:
             masks_from_frames(args.data)
-        report = train_segmentation(args.data, args.out, epochs=args.epochs, batch_size=args.batch_size,
-                                    lr=args.lr, seed=args.seed, resume=not args.no_resume, command=command)
+        report = train_segmentation(
+            args.data,
+            args.out,
+            epochs=args.epochs,
+            batch_size=args.batch_size,
+            lr=args.lr,
+            seed=args.seed,
+            resume=not args.no_resume,
+            command=command,
+            image_size=tuple(args.image_size),
+            crop=None if args.crop is None else tuple(args.crop),
+            scale_range=tuple(args.scale_range),
+            unshuffle=args.unshuffle,
+            base=args.base,
+            depth=args.depth,
+            repeats=args.repeats,
+            cable_bias=args.cable_bias,
+            p_recolor=args.p_recolor,
+            p_background=args.p_background,
+            val_fraction=args.val_fraction,
+            num_workers=args.workers,
+            threads=args.threads,
+        )
         print(report, file=sys.stderr)
         return 0
     from cableroute.cli.primitives_cli import run_train

@@ -105,7 +105,11 @@ class CableRoutingEnv(gym.Env):
         self.world = CableWorld(scenario)
         self.robots = make_robots(self.world)
         self.camera = SimCamera(
-            self.world, seed=trial_seed, depth_noise=self.depth_noise, width=self.width, height=self.height
+            self.world,
+            seed=trial_seed,
+            depth_noise=self.depth_noise,
+            width=self.width,
+            height=self.height,
         )
         self._steps = 0
         return self._observe(), self._info()
@@ -128,7 +132,9 @@ class CableRoutingEnv(gym.Env):
             else:
                 if int(action.get("use_holder", 0)) and not r0.holding:
                     hx, hy = np.asarray(action["holder"], dtype=float)
-                    extra["holder_grasp"] = self._pick_place(r0, np.array([hx, hy]), np.array([hx, hy]), hold=True)
+                    extra["holder_grasp"] = self._pick_place(
+                        r0, np.array([hx, hy]), np.array([hx, hy]), hold=True
+                    )
                 extra["grasp"] = self._pick_place(r1, pick, place, hold=False)
                 for r in (r0, r1):
                     if r.holding:

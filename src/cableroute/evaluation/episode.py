@@ -59,7 +59,9 @@ def make_state_source(mode: str, world, *, seed: int = 0, robots=()):
             cable_radius=sc.cable.radius,
             robots=robots,
         )
-    raise CableRouteError(f"unknown perception mode {mode!r}; choose one of {', '.join(PERCEPTION_MODES)}")
+    raise CableRouteError(
+        f"unknown perception mode {mode!r}; choose one of {', '.join(PERCEPTION_MODES)}"
+    )
 
 
 def run_episode(
@@ -153,8 +155,26 @@ def _step_overlay(record: EpisodeRecord):
         n = len(record.steps)
         line = record.plan[n] if n < len(record.plan) else (record.plan[-1] if record.plan else "")
         img = np.ascontiguousarray(frame)
-        cv2.putText(img, f"{record.policy}: {line}", (8, 22), cv2.FONT_HERSHEY_SIMPLEX, 0.55, (255, 255, 255), 3, cv2.LINE_AA)
-        cv2.putText(img, f"{record.policy}: {line}", (8, 22), cv2.FONT_HERSHEY_SIMPLEX, 0.55, (20, 20, 20), 1, cv2.LINE_AA)
+        cv2.putText(
+            img,
+            f"{record.policy}: {line}",
+            (8, 22),
+            cv2.FONT_HERSHEY_SIMPLEX,
+            0.55,
+            (255, 255, 255),
+            3,
+            cv2.LINE_AA,
+        )
+        cv2.putText(
+            img,
+            f"{record.policy}: {line}",
+            (8, 22),
+            cv2.FONT_HERSHEY_SIMPLEX,
+            0.55,
+            (20, 20, 20),
+            1,
+            cv2.LINE_AA,
+        )
         return img
 
     return draw
@@ -174,12 +194,23 @@ def save_state_picture(world, record: EpisodeRecord, path: str | Path) -> Path:
     finally:
         cam.close()
     nodes = world.cable_nodes()
-    state = spatial_state(nodes, world.fixture_positions(), cable_radius=world.scenario.cable.radius)
-    outcome = "SUCCESS" if record.success else f"FAILED ({record.failure_mode or record.error or '?'})"
+    state = spatial_state(
+        nodes, world.fixture_positions(), cable_radius=world.scenario.cable.radius
+    )
+    outcome = (
+        "SUCCESS" if record.success else f"FAILED ({record.failure_mode or record.error or '?'})"
+    )
     lines = [f"{record.scenario} | {record.policy} | {outcome}", "plan:", *record.plan]
     img = draw_state(
-        rgb, cam.intrinsics, cam.pose, nodes=nodes, fixtures=world.fixture_positions(),
-        signs=state.signs, goal=record.goal, names=record.fixture_names, lines=lines,
+        rgb,
+        cam.intrinsics,
+        cam.pose,
+        nodes=nodes,
+        fixtures=world.fixture_positions(),
+        signs=state.signs,
+        goal=record.goal,
+        names=record.fixture_names,
+        lines=lines,
     )
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

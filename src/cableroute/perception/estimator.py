@@ -99,14 +99,22 @@ class CableStateEstimator:
         fe = np.asarray(fixed_end, dtype=float).reshape(-1)
         if fe.shape == (2,):
             fe = np.array([fe[0], fe[1], cable_radius])
-        self.segmenter, self.segmenter_name = (segmenter, type(segmenter).__name__) if segmenter else default_segmenter()
-        self.fixtures = None if fixtures is None else np.asarray(fixtures, dtype=float).reshape(-1, 2)
+        self.segmenter, self.segmenter_name = (
+            (segmenter, type(segmenter).__name__) if segmenter else default_segmenter()
+        )
+        self.fixtures = (
+            None if fixtures is None else np.asarray(fixtures, dtype=float).reshape(-1, 2)
+        )
         self.cable_radius = cable_radius
         self.voxel = voxel
         self.max_height = max_height
         # the camera sees the cable's top surface: the centre line lies ~2/pi r below its centroid
-        self.tracker = CableTracker(fixed_end=fe, cable_length=cable_length, n_nodes=n_nodes,
-                                    axis_offset=2.0 / np.pi * cable_radius)
+        self.tracker = CableTracker(
+            fixed_end=fe,
+            cable_length=cable_length,
+            n_nodes=n_nodes,
+            axis_offset=2.0 / np.pi * cable_radius,
+        )
 
     def reset(self) -> None:
         """Forget the tracked cable (next frame re-initialises)."""
@@ -117,7 +125,9 @@ class CableStateEstimator:
         rgb = np.asarray(frame.rgb)
         depth = np.asarray(frame.depth)
         if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
-            raise PerceptionError(f"rgb must be an (H, W, 3) uint8 image, got {rgb.dtype} {rgb.shape}")
+            raise PerceptionError(
+                f"rgb must be an (H, W, 3) uint8 image, got {rgb.dtype} {rgb.shape}"
+            )
         if depth.shape != rgb.shape[:2]:
             raise PerceptionError(f"depth shape {depth.shape} does not match rgb {rgb.shape[:2]}")
         mask = np.asarray(self.segmenter.predict(rgb), dtype=bool)
@@ -171,12 +181,21 @@ class CameraStateSource:
 
     name = "estimated"
 
-    def __init__(self, camera, *, fixed_end: Sequence[float], cable_length: float,
-                 cable_radius: float = 0.006, robots: Sequence[Any] = (),
-                 estimator: CableStateEstimator | None = None):
+    def __init__(
+        self,
+        camera,
+        *,
+        fixed_end: Sequence[float],
+        cable_length: float,
+        cable_radius: float = 0.006,
+        robots: Sequence[Any] = (),
+        estimator: CableStateEstimator | None = None,
+    ):
         self.camera = camera
         self.robots = tuple(robots)
-        self.estimator = estimator or CableStateEstimator(fixed_end, cable_length, cable_radius=cable_radius)
+        self.estimator = estimator or CableStateEstimator(
+            fixed_end, cable_length, cable_radius=cable_radius
+        )
         self.cable_radius = cable_radius
         self.last: Estimate | None = None
 
@@ -201,7 +220,12 @@ class CameraStateSource:
         self.last = est
         if not np.all(np.isfinite(est.nodes)):
             raise PerceptionError(f"the cable state could not be estimated: {est.message}")
-        info = {"lost": est.lost, "reinitialised": est.reinitialised, "mask_pixels": est.mask_pixels,
-                "n_points": est.n_points, "message": est.message,
-                "segmenter": self.estimator.segmenter_name}
+        info = {
+            "lost": est.lost,
+            "reinitialised": est.reinitialised,
+            "mask_pixels": est.mask_pixels,
+            "n_points": est.n_points,
+            "message": est.message,
+            "segmenter": self.estimator.segmenter_name,
+        }
         return Observation(nodes=est.nodes, confidence=est.confidence, info=info)

@@ -508,6 +508,63 @@ def generate_synthetic(
 # --------------------------------------------------------------------------- torch data set
 
 
+def random_crop(
+    rgb: NDArray[np.uint8],
+    mask: NDArray[np.bool_],
+    rng: np.random.Generator,
+    size: tuple[int, int],
+    *,
+    scale_range: tuple[float, float] = (1.0, 1.0),
+    cable_bias: float = 0.8,
+) -> tuple[NDArray[np.uint8], NDArray[np.bool_]]:
+    """A random, randomly rescaled crop of a (frame, mask) pair.
+
+    The scale factor ``f`` is log-uniform in ``scale_range``; a window of ``size / f`` px is
+    cut (centred near a random cable pixel with probability ``cable_bias``, else anywhere;
+    kept inside the frame when it fits, zero-padded otherwise) and resized to ``size``
+    (area averaging when shrinking; the mask is area-averaged and thresholded at 0.5, which
+    keeps the cable's width unbiased: a lower threshold fattens thin cables by a pixel).
+
+    Args:
+        rgb: (H, W, 3) uint8 RGB frame.
+        mask: (H, W) bool cable mask.
+        rng: random generator.
+        size: (height, width) of the crop, px.
+        scale_range: (min, max) rescaling factor.
+        cable_bias: probability of centring the crop on the cable.
+
+    Returns:
+        ``(rgb, mask)``: (h, w, 3) uint8 and (h, w) bool, (h, w) = ``size``.
+    """
+    ch, cw = int(size[0]), int(size[1])
+    h, w = mask.shape
+    lo, hi = scale_range
+    f = float(np.exp(rng.uniform(np.log(lo), np.log(hi)))) if hi > lo else float(lo)
+    wh, ww = max(1, int(round(ch / f))), max(1, int(round(cw / f)))
+    ys, xs = np.nonzero(mask)
+    if len(ys) and rng.random() < cable_bias:
+        k = int(rng.integers(len(ys)))
+        cy = ys[k] + rng.uniform(-0.3, 0.3) * wh
+        cx = xs[k] + rng.uniform(-0.3, 0.3) * ww
+    else:
+        cy, cx = rng.uniform(0, h), rng.uniform(0, w)
+    y0 = int(round(cy - wh / 2))
+    x0 = int(round(cx - ww / 2))
+    y0 = min(max(y0, 0), h - wh) if wh <= h else (h - wh) // 2
+    x0 = min(max(x0, 0), w - ww) if ww <= w else (w - ww) // 2
+    img = np.zeros((wh, ww, 3), np.uint8)
+    m = np.zeros((wh, ww), np.float32)
+    sy0, sx0 = max(y0, 0), max(x0, 0)
+    sy1, sx1 = min(y0 + wh, h), min(x0 + ww, w)
+    img[sy0 - y0 : sy1 - y0, sx0 - x0 : sx1 - x0] = rgb[sy0:sy1, sx0:sx1]
+    m[sy0 - y0 : sy1 - y0, sx0 - x0 : sx1 - x0] = mask[sy0:sy1, sx0:sx1]
+    if (wh, ww) != (ch, cw):
+        interp = cv2.INTER_AREA if wh > ch else cv2.INTER_LINEAR
+        img = cv2.resize(img, (cw, ch), interpolation=interp)
+        m = cv2.resize(m, (cw, ch), interpolation=interp)
+    return img, m >= 0.5
+
+
 class SegmentationDataset:
     """Map-style data set of (frame, colour-filter mask) pairs for ``torch.utils.data``.
 
@@ -524,8 +581,20 @@ class SegmentationDataset:
         seed: base seed of the augmentation.
         backgrounds: optional background images for background replacement.
         cache: keep the frames, resized to ``image_size``, in memory after the first read.
+        crop: (height, width) of random training crops, px; None: whole frames. A crop is
+            cut from the frame (resized to ``image_size``) after a random rescaling by a
+            factor drawn log-uniformly from ``scale_range`` (factors < 1 make the cable
+            thinner, as a thin cable or a farther camera would); with probability
+            ``cable_bias`` it is centred near a random cable pixel. The network is fully
+            convolutional, so crops make training cheap while inference stays full-frame.
+        scale_range: (min, max) rescaling factor of the crops.
+        cable_bias: probability that a crop is centred on the cable.
+        repeats: each frame appears this many times per epoch (differently augmented).
+        p_recolor, p_background: probabilities of recolouring the cable and of replacing
+            the background (:func:`~cableroute.perception.seg_augment.augment_sample`).
 
-    Items are ``(x, y)``: x (3, h, w) float32 RGB in [0, 1], y (1, h, w) float32 in {0, 1}.
+    Items are ``(x, y)``: x (3, h, w) float32 RGB in [0, 1], y (1, h, w) float32 in {0, 1}
+    (``(h, w)`` = ``crop`` if given, else ``image_size``).
     """
 
     def __init__(
@@ -538,6 +607,12 @@ class SegmentationDataset:
         seed: int = 0,
         backgrounds: Sequence[NDArray[np.uint8]] | None = None,
         cache: bool = True,
+        crop: tuple[int, int] | None = None,
+        scale_range: tuple[float, float] = (1.0, 1.0),
+        cable_bias: float = 0.8,
+        repeats: int = 1,
+        p_recolor: float = 0.8,
+        p_background: float = 0.6,
     ) -> None:
         self.folder = Path(folder)
         self.meta = read_meta(self.folder)
@@ -559,16 +634,28 @@ class SegmentationDataset:
             {} if cache else None
         )
         self._pipeline = None
+        self.crop = None if crop is None else (int(crop[0]), int(crop[1]))
+        lo, hi = float(scale_range[0]), float(scale_range[1])
+        if not 0 < lo <= hi:
+            raise PerceptionError(f"scale_range must be 0 < min <= max, got {scale_range}")
+        self.scale_range = (lo, hi)
+        self.cable_bias = float(cable_bias)
+        if repeats < 1:
+            raise PerceptionError(f"repeats must be >= 1, got {repeats}")
+        self.repeats = int(repeats)
+        self.p_recolor = float(p_recolor)
+        self.p_background = float(p_background)
 
     def set_epoch(self, epoch: int) -> None:
         """Select the augmentation stream of ``epoch``."""
         self.epoch = int(epoch)
 
     def __len__(self) -> int:
-        return len(self.indices)
+        return len(self.indices) * self.repeats
 
     def load(self, i: int) -> tuple[NDArray[np.uint8], NDArray[np.bool_]]:
         """Item ``i`` before augmentation, resized: (h, w, 3) uint8 RGB, (h, w) bool."""
+        i = int(i) % len(self.indices)
         if self._cache is not None and i in self._cache:
             return self._cache[i]
         idx = self.indices[i]
@@ -589,17 +676,26 @@ class SegmentationDataset:
         from cableroute.perception.seg_augment import augment_sample, build_augmentation
 
         rgb, mask = self.load(i)
+        n = len(self.indices)
+        key = [self.seed, self.epoch, self.indices[i % n]] + ([i // n] if self.repeats > 1 else [])
+        rng = np.random.default_rng(key)
+        if self.crop is not None:
+            rgb, mask = random_crop(
+                rgb, mask, rng, self.crop, scale_range=self.scale_range, cable_bias=self.cable_bias
+            )
         if not self.augment:
             return rgb, mask
+        out_size = self.crop or self.image_size
         if self._pipeline is None:
-            self._pipeline = build_augmentation(self.image_size)
-        rng = np.random.default_rng([self.seed, self.epoch, self.indices[i]])
+            self._pipeline = build_augmentation(out_size)
         return augment_sample(
             rgb,
             mask,
             rng,
-            image_size=self.image_size,
+            image_size=out_size,
             pipeline=self._pipeline,
+            p_recolor=self.p_recolor,
+            p_background=self.p_background,
             backgrounds=self.backgrounds,
         )
 

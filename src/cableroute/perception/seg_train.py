@@ -55,6 +55,12 @@ class TrainConfig:
         base, depth: U-Net width and depth.
         val_fraction: fraction of the frames held out for validation.
         dice_weight: weight of the Dice term added to BCE.
+        crop: (height, width) of random training crops (None: whole frames at image_size).
+        scale_range: (min, max) random rescaling of the crops.
+        unshuffle: space-to-depth factor of the U-Net stem (see :class:`UNet`).
+        repeats: passes over the training frames per epoch (differently augmented).
+        cable_bias: probability that a training crop is centred on the cable.
+        p_recolor, p_background: augmentation probabilities (recolour cable, new background).
     """
 
     epochs: int = 10
@@ -66,16 +72,26 @@ class TrainConfig:
     depth: int = 4
     val_fraction: float = 0.1
     dice_weight: float = 1.0
+    crop: tuple[int, int] | None = None
+    scale_range: tuple[float, float] = (1.0, 1.0)
+    unshuffle: int = 1
+    repeats: int = 1
+    cable_bias: float = 0.8
+    p_recolor: float = 0.8
+    p_background: float = 0.6
 
     def arch(self) -> dict[str, Any]:
         """U-Net constructor arguments."""
-        return {
+        cfg: dict[str, Any] = {
             "name": "UNet",
             "in_channels": 3,
             "out_channels": 1,
             "base": self.base,
             "depth": self.depth,
         }
+        if self.unshuffle != 1:
+            cfg["unshuffle"] = self.unshuffle
+        return cfg
 
 
 @dataclass(frozen=True)
@@ -195,8 +211,7 @@ def latest_checkpoint(out_dir: str | Path) -> Path | None:
 
 def _config_dict(cfg: TrainConfig) -> dict[str, Any]:
     d = asdict(cfg)
-    d["image_size"] = list(cfg.image_size)
-    return d
+    return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
 
 
 def save_checkpoint(
@@ -326,6 +341,13 @@ def train_segmentation(
     depth: int = 4,
     val_fraction: float = 0.1,
     dice_weight: float = 1.0,
+    crop: tuple[int, int] | None = None,
+    scale_range: tuple[float, float] = (1.0, 1.0),
+    unshuffle: int = 1,
+    repeats: int = 1,
+    cable_bias: float = 0.8,
+    p_recolor: float = 0.8,
+    p_background: float = 0.6,
     resume: bool = True,
     progress: bool = True,
     num_workers: int = 0,
@@ -351,6 +373,16 @@ def train_segmentation(
         base, depth: U-Net width and depth.
         val_fraction: held-out fraction of the frames for validation IoU.
         dice_weight: weight of the Dice term.
+        crop: (height, width) of random training crops, biased towards the cable; None
+            trains on whole frames. Validation always runs on whole frames at image_size.
+        scale_range: (min, max) random rescaling of the crops (< 1: thinner cables).
+        unshuffle: space-to-depth factor of the U-Net stem (full-resolution input and output
+            at the cost of a net at 1/unshuffle resolution).
+        repeats: passes over the training frames per epoch.
+        cable_bias: probability that a training crop is centred on the cable (the rest are
+            anywhere, so table edges and clutter are seen as background too).
+        p_recolor, p_background: probabilities of recolouring the cable and of replacing
+            the background.
         resume: continue from the latest checkpoint in ``out_dir`` if there is one.
         progress: show tqdm progress bars.
         num_workers: DataLoader worker processes (augmentation runs there).
@@ -375,6 +407,13 @@ def train_segmentation(
         depth=int(depth),
         val_fraction=float(val_fraction),
         dice_weight=float(dice_weight),
+        crop=None if crop is None else (int(crop[0]), int(crop[1])),
+        scale_range=(float(scale_range[0]), float(scale_range[1])),
+        unshuffle=int(unshuffle),
+        repeats=int(repeats),
+        cable_bias=float(cable_bias),
+        p_recolor=float(p_recolor),
+        p_background=float(p_background),
     )
     if cfg.epochs < 0 or cfg.batch_size < 1:
         raise PerceptionError(
@@ -405,7 +444,18 @@ def _train(
     if len(pairs) < 2:
         raise PerceptionError(f"{data_dir}: need at least 2 frame/mask pairs, found {len(pairs)}")
     train_idx, val_idx = split_indices(pairs, cfg.val_fraction, cfg.seed)
-    train_ds = SegmentationDataset(data_dir, train_idx, image_size=cfg.image_size, seed=cfg.seed)
+    train_ds = SegmentationDataset(
+        data_dir,
+        train_idx,
+        image_size=cfg.image_size,
+        seed=cfg.seed,
+        crop=cfg.crop,
+        scale_range=cfg.scale_range,
+        repeats=cfg.repeats,
+        cable_bias=cfg.cable_bias,
+        p_recolor=cfg.p_recolor,
+        p_background=cfg.p_background,
+    )
     val_ds = (
         SegmentationDataset(data_dir, val_idx, image_size=cfg.image_size, augment=False)
         if val_idx
@@ -504,7 +554,9 @@ def _train(
             f"train_segmentation({str(data_dir)!r}, {str(out_dir)!r}, epochs={cfg.epochs}, "
             f"batch_size={cfg.batch_size}, lr={cfg.lr}, image_size={cfg.image_size}, seed={cfg.seed}, "
             f"base={cfg.base}, depth={cfg.depth}, val_fraction={cfg.val_fraction}, "
-            f"dice_weight={cfg.dice_weight})"
+            f"dice_weight={cfg.dice_weight}, crop={cfg.crop}, scale_range={cfg.scale_range}, "
+            f"unshuffle={cfg.unshuffle}, repeats={cfg.repeats}, cable_bias={cfg.cable_bias}, "
+            f"p_recolor={cfg.p_recolor}, p_background={cfg.p_background})"
         )
     final_iou = history["val_iou"][-1] if history["val_iou"] else float("nan")
     wpath, cpath = export_weights(

@@ -13,7 +13,6 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-
 CABLE_PRIOR = 0.02
 """Initial cable probability of the output layer (fraction of cable pixels in a frame)."""
 
@@ -45,41 +44,58 @@ class UNet(nn.Module):
         out_channels: output logit channels (1 for cable / not cable).
         base: channels of the first level.
         depth: number of pooling steps.
+        unshuffle: space-to-depth factor of the stem (1: none). With ``unshuffle = r`` the
+            input is rearranged to ``r * r * in_channels`` channels at 1/r resolution
+            (``pixel_unshuffle``), the U-Net runs there, and the head predicts ``r * r``
+            sub-pixel logits per output channel that ``pixel_shuffle`` puts back at full
+            resolution: the cost of a net at 1/r resolution, with full-resolution input and
+            output, which keeps cables of 3-4 px (at 640x480) resolvable. H and W must then be
+            multiples of r.
     """
 
     def __init__(
-        self, in_channels: int = 3, out_channels: int = 1, base: int = 8, depth: int = 3
+        self,
+        in_channels: int = 3,
+        out_channels: int = 1,
+        base: int = 8,
+        depth: int = 3,
+        unshuffle: int = 1,
     ) -> None:
         super().__init__()
-        if in_channels < 1 or out_channels < 1 or base < 1 or depth < 1:
+        if in_channels < 1 or out_channels < 1 or base < 1 or depth < 1 or unshuffle < 1:
             raise ValueError(
                 f"UNet needs positive sizes, got in={in_channels} out={out_channels} "
-                f"base={base} depth={depth}"
+                f"base={base} depth={depth} unshuffle={unshuffle}"
             )
         self.in_channels = in_channels
         self.out_channels = out_channels
         self.base = base
         self.depth = depth
+        self.unshuffle = int(unshuffle)
+        r2 = self.unshuffle**2
         widths = [base * 2**i for i in range(depth + 1)]
-        self.inc = ConvBlock(in_channels, widths[0])
+        self.inc = ConvBlock(in_channels * r2, widths[0])
         self.downs = nn.ModuleList(ConvBlock(widths[i], widths[i + 1]) for i in range(depth))
         self.ups = nn.ModuleList(
             ConvBlock(widths[i + 1] + widths[i], widths[i]) for i in reversed(range(depth))
         )
-        self.head = nn.Conv2d(widths[0], out_channels, 1)
+        self.head = nn.Conv2d(widths[0], out_channels * r2, 1)
         # Start at the prior of a thin cable (~2 % of the pixels) rather than at 50 %, so the
         # first steps are not spent pushing the whole background down (Lin et al., 2017).
         nn.init.constant_(self.head.bias, math.log(CABLE_PRIOR / (1.0 - CABLE_PRIOR)))
 
     def arch_config(self) -> dict[str, Any]:
         """Constructor arguments, to rebuild the module from a checkpoint."""
-        return {
+        cfg: dict[str, Any] = {
             "name": "UNet",
             "in_channels": self.in_channels,
             "out_channels": self.out_channels,
             "base": self.base,
             "depth": self.depth,
         }
+        if self.unshuffle != 1:
+            cfg["unshuffle"] = self.unshuffle
+        return cfg
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """Per-pixel logits.
@@ -90,8 +106,12 @@ class UNet(nn.Module):
         Returns:
             (B, out_channels, H, W) logits (apply a sigmoid for probabilities).
         """
+        r = self.unshuffle
+        if r > 1 and (x.shape[-2] % r or x.shape[-1] % r):
+            raise ValueError(f"input size {tuple(x.shape[-2:])} is not a multiple of {r}")
         # Centre the input; batch norm follows, but centring makes early training steadier.
-        h = self.inc(x - 0.5)
+        x = x - 0.5
+        h = self.inc(F.pixel_unshuffle(x, r) if r > 1 else x)
         skips = [h]
         for down in self.downs:
             h = down(F.max_pool2d(h, 2))
@@ -101,7 +121,8 @@ class UNet(nn.Module):
             skip = skips.pop()
             h = F.interpolate(h, size=skip.shape[-2:], mode="bilinear", align_corners=False)
             h = up(torch.cat([h, skip], dim=1))
-        return self.head(h)
+        out = self.head(h)
+        return F.pixel_shuffle(out, r) if r > 1 else out
 
 
 def build_unet(config: dict[str, Any]) -> UNet:
@@ -114,4 +135,5 @@ def build_unet(config: dict[str, Any]) -> UNet:
         out_channels=int(config.get("out_channels", 1)),
         base=int(config["base"]),
         depth=int(config["depth"]),
+        unshuffle=int(config.get("unshuffle", 1)),
     )

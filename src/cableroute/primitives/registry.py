@@ -42,6 +42,8 @@ def get_policy(name: str) -> Policy:
         try:
             from cableroute.primitives.learned.policy import load_learned_policy
         except ImportError as exc:
-            raise PrimitiveError(f"the {name} policy is not available in this install: {exc}") from None
+            raise PrimitiveError(
+                f"the {name} policy is not available in this install: {exc}"
+            ) from None
         return load_learned_policy(name)
     raise PrimitiveError(f"unknown policy {name!r}; choose one of {', '.join(POLICY_NAMES)}")

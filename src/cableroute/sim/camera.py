@@ -55,7 +55,9 @@ class DepthNoise:
         return self.subpixel * z**2 / (self.focal_px * self.baseline)
 
 
-def d435_depth_noise(depth: NDArray[np.floating], rng: np.random.Generator, noise: DepthNoise) -> NDArray[np.float32]:
+def d435_depth_noise(
+    depth: NDArray[np.floating], rng: np.random.Generator, noise: DepthNoise
+) -> NDArray[np.float32]:
     """Apply the D435-like noise model: z^2 Gaussian error, quantisation, holes at edges.
 
     Args:
@@ -71,7 +73,9 @@ def d435_depth_noise(depth: NDArray[np.floating], rng: np.random.Generator, nois
     noisy = np.round(noisy / noise.quantization) * noise.quantization
     gy, gx = np.gradient(z)
     edge = np.hypot(gx, gy) > 0.01
-    holes = (edge & (rng.random(z.shape) < noise.edge_dropout)) | (rng.random(z.shape) < noise.random_dropout)
+    holes = (edge & (rng.random(z.shape) < noise.edge_dropout)) | (
+        rng.random(z.shape) < noise.random_dropout
+    )
     out = noisy.astype(np.float32)
     out[holes] = np.nan
     return out

@@ -69,12 +69,16 @@ def _texture_xml(sc: Scenario) -> tuple[str, str]:
         tex = f'<texture name="table_tex" type="2d" builtin="checker" rgb1="{rgb1}" rgb2="{rgb2}" width="256" height="256"/>'
         repeat = "6 5"
     elif kind == "noise":
-        tex = (f'<texture name="table_tex" type="2d" builtin="flat" rgb1="{rgb1}" rgb2="{rgb2}" '
-               f'mark="random" random="0.35" markrgb="{rgb2}" width="512" height="512"/>')
+        tex = (
+            f'<texture name="table_tex" type="2d" builtin="flat" rgb1="{rgb1}" rgb2="{rgb2}" '
+            f'mark="random" random="0.35" markrgb="{rgb2}" width="512" height="512"/>'
+        )
         repeat = "1 1"
     elif kind == "wood":
-        tex = (f'<texture name="table_tex" type="2d" builtin="gradient" rgb1="{rgb1}" rgb2="{rgb2}" '
-               f'mark="random" random="0.08" markrgb="{rgb2}" width="512" height="512"/>')
+        tex = (
+            f'<texture name="table_tex" type="2d" builtin="gradient" rgb1="{rgb1}" rgb2="{rgb2}" '
+            f'mark="random" random="0.08" markrgb="{rgb2}" width="512" height="512"/>'
+        )
         repeat = "3 1"
     else:
         tex = f'<texture name="table_tex" type="2d" builtin="flat" rgb1="{rgb1}" rgb2="{rgb1}" width="16" height="16"/>'
@@ -112,9 +116,11 @@ def _clamp_xml(sc: Scenario) -> str:
     back = 0.012
     cx, cy = x0 - back * math.cos(heading), y0 - back * math.sin(heading)
     quat = (math.cos(heading / 2), 0.0, 0.0, math.sin(heading / 2))
-    return (f'<geom name="clamp" type="box" size="0.014 0.02 {r + 0.006:.4g}" '
-            f'pos="{_fmt((cx, cy, r + 0.006))}" quat="{_fmt(quat)}" rgba="0.15 0.15 0.17 1" '
-            f'contype="0" conaffinity="0"/>')
+    return (
+        f'<geom name="clamp" type="box" size="0.014 0.02 {r + 0.006:.4g}" '
+        f'pos="{_fmt((cx, cy, r + 0.006))}" quat="{_fmt(quat)}" rgba="0.15 0.15 0.17 1" '
+        f'contype="0" conaffinity="0"/>'
+    )
 
 
 def _fixtures_xml(sc: Scenario) -> str:

@@ -26,6 +26,9 @@ class MonitorReading:
 
     Attributes:
         max_edge_strain: largest (edge length / rest length - 1) of any cable edge.
+        max_held_strain: the same while a robot held the cable (what a robot's pulling did;
+            excludes the elastic snap-back after a release).
+        max_held_fixture_force: largest post contact force while a robot held the cable, N.
         max_length_ratio: largest (cable length / rest length).
         length_ratio: the current cable length / rest length.
         max_fixture_force: largest total contact normal force on any one post, N.
@@ -38,6 +41,8 @@ class MonitorReading:
     """
 
     max_edge_strain: float
+    max_held_strain: float
+    max_held_fixture_force: float
     max_length_ratio: float
     length_ratio: float
     max_fixture_force: float
@@ -62,7 +67,9 @@ class SafetyMonitor:
         self._rest = world.scenario.cable.edge_length
         self._length = world.scenario.cable.length
         self._finger_geoms = [
-            (g, m.geom(f"{g}:{part}").id) for g in ("robot0", "robot1") for part in ("finger_a", "finger_b", "palm")
+            (g, m.geom(f"{g}:{part}").id)
+            for g in ("robot0", "robot1")
+            for part in ("finger_a", "finger_b", "palm")
         ]
         self._post_names = [p.name for p in world.fixture_points]
         self._post_index = {int(gid): i for i, gid in enumerate(world.post_geoms)}
@@ -76,6 +83,9 @@ class SafetyMonitor:
         """Forget the maxima (called at the start of every primitive)."""
         k = len(self._post_names)
         self._max_strain = 0.0
+        self._max_held_strain = 0.0
+        self._held_now = False
+        self._max_held_force = 0.0
         self._max_ratio = 0.0
         self._ratio = 1.0
         self._forces = np.zeros(k)
@@ -97,10 +107,18 @@ class SafetyMonitor:
         edges = np.linalg.norm(np.diff(verts, axis=0), axis=1)
         self.strain = float(edges.max() / self._rest - 1.0)
         self._max_strain = max(self._max_strain, self.strain)
+        held = any(r.holding for r in self.world.robots)
+        self._held_now = held
+        if held:
+            self._max_held_strain = max(self._max_held_strain, self.strain)
         self._ratio = float(edges.sum() / self._length)
         self._max_ratio = max(self._max_ratio, self._ratio)
         tx, ty = w.scenario.table_size
-        if (np.abs(verts[:, 0]) > tx / 2).any() or (np.abs(verts[:, 1]) > ty / 2).any() or verts[:, 2].min() < -0.01:
+        if (
+            (np.abs(verts[:, 0]) > tx / 2).any()
+            or (np.abs(verts[:, 1]) > ty / 2).any()
+            or verts[:, 2].min() < -0.01
+        ):
             self._off_table = True
         self._read_contact_forces()
         self._steps += 1
@@ -125,6 +143,8 @@ class SafetyMonitor:
         np.add.at(step_force, self._post_lookup[posts], normal)
         self.fixture_force = float(step_force.max())
         np.maximum(self._forces, step_force, out=self._forces)
+        if self._held_now:
+            self._max_held_force = max(self._max_held_force, self.fixture_force)
 
     def _read_collisions(self) -> None:
         m, d = self.world.model, self.world.data
@@ -141,6 +161,8 @@ class SafetyMonitor:
         """The maxima since the last reset."""
         return MonitorReading(
             max_edge_strain=self._max_strain,
+            max_held_strain=self._max_held_strain,
+            max_held_fixture_force=self._max_held_force,
             max_length_ratio=self._max_ratio,
             length_ratio=self._ratio,
             max_fixture_force=float(self._forces.max()) if self._forces.size else 0.0,

@@ -24,8 +24,15 @@ class VideoRecorder:
         overlay: optional function drawing on each frame (e.g. the current plan step).
     """
 
-    def __init__(self, world: CableWorld, *, fps: float = 10.0, width: int = 480, height: int = 360,
-                 overlay: Overlay | None = None):
+    def __init__(
+        self,
+        world: CableWorld,
+        *,
+        fps: float = 10.0,
+        width: int = 480,
+        height: int = 360,
+        overlay: Overlay | None = None,
+    ):
         self.world = world
         self.camera = SimCamera(world, width=width, height=height, depth_noise=False)
         self.frames: list[NDArray[np.uint8]] = []
@@ -55,7 +62,9 @@ class VideoRecorder:
             frames = self.frames[:: max(1, int(round(fps / 10)))]
             imageio.mimsave(path, frames, duration=1000.0 / min(fps, 10.0), loop=0)
         else:
-            with imageio.get_writer(path, fps=fps, codec="libx264", quality=7, macro_block_size=8) as w:
+            with imageio.get_writer(
+                path, fps=fps, codec="libx264", quality=7, macro_block_size=8
+            ) as w:
                 for f in self.frames:
                     w.append_data(f)
         return path

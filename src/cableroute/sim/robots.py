@@ -70,11 +70,13 @@ class SimRobot:
         self.home = np.array(GRIPPER_HOME[index], dtype=float)
         self._mocap = world.mocap_index(self.name)
         self._eq = {
-            i: world.model.equality(f"{self.name}:v{i}").id for i in range(2, world.scenario.cable.vertices)
+            i: world.model.equality(f"{self.name}:v{i}").id
+            for i in range(2, world.scenario.cable.vertices)
         }
         self._held: list[int] = []
         self._yaw = 0.0
         self.safety_stopped = False
+        world.robots.append(self)
         self.grasp_height = world.scenario.cable.radius + 0.001
 
     # ------------------------------------------------------------ state
@@ -159,7 +161,9 @@ class SimRobot:
         verts = self.world.cable_vertices()
         dist = np.linalg.norm(verts[:, :2] - np.array([x, y]), axis=1)
         nearest = int(np.argmin(dist))
-        reach_ok = dist[nearest] <= self.limits.jaw_reach and verts[nearest, 2] < self.grasp_height + 0.02
+        reach_ok = (
+            dist[nearest] <= self.limits.jaw_reach and verts[nearest, 2] < self.grasp_height + 0.02
+        )
         if not reach_ok or nearest < 2:
             why = (
                 f"no cable within {self.limits.jaw_reach * 100:.1f} cm of ({x:.3f}, {y:.3f})"
@@ -168,9 +172,11 @@ class SimRobot:
             )
             self.move([[x, y, approach]])
             return GraspResult(False, f"{self.name}: grasp failed: {why}")
-        second = nearest + 1 if nearest + 1 < len(verts) and (
-            nearest == 2 or dist[nearest + 1] <= dist[nearest - 1]
-        ) else nearest - 1
+        second = (
+            nearest + 1
+            if nearest + 1 < len(verts) and (nearest == 2 or dist[nearest + 1] <= dist[nearest - 1])
+            else nearest - 1
+        )
         held = sorted({nearest, max(second, 2)})
         self._close_on(held)
         self.move([[x, y, lift]])
@@ -195,7 +201,10 @@ class SimRobot:
         # the two held vertices end up one edge apart along the jaw (gripper y axis), centred
         half = 0.5 * w.scenario.cable.edge_length
         if len(vertices) == 2:
-            final = {vertices[0]: np.array([0.0, -half, 0.0]), vertices[1]: np.array([0.0, half, 0.0])}
+            final = {
+                vertices[0]: np.array([0.0, -half, 0.0]),
+                vertices[1]: np.array([0.0, half, 0.0]),
+            }
             # keep the order of the vertices along the jaw that is closest to their current one
             if offsets[vertices[0]][1] > offsets[vertices[1]][1]:
                 final = {vertices[0]: final[vertices[1]], vertices[1]: final[vertices[0]]}

@@ -9,6 +9,10 @@ simulator's true mask is stored in ``gt_masks/`` for measuring only.
 
 Resumable: clip ``k`` is generated from ``seed + k`` and written to frames
 ``k * frames_per_clip ...``; clips whose frames all exist are skipped.
+
+:func:`record_eval_set` renders the evaluation set of ``benchmarks/segmentation.py``: one
+folder per cable preset (the red rope and the unseen colours and thicknesses), seeds from
+:data:`EVAL_SEED` up, true masks only.
 """
 
 from __future__ import annotations
@@ -31,7 +35,9 @@ from cableroute.sim.world import CableWorld
 TEXTURES = ("plain", "checker", "noise", "wood")
 
 
-def _random_colour(rng: np.random.Generator, *, avoid_red: bool = True) -> tuple[float, float, float]:
+def _random_colour(
+    rng: np.random.Generator, *, avoid_red: bool = True
+) -> tuple[float, float, float]:
     """A random colour; with ``avoid_red`` the hue keeps away from the rope's red."""
     while True:
         h, s, v = rng.random(), rng.uniform(0.0, 0.8), rng.uniform(0.25, 0.95)
@@ -59,15 +65,27 @@ def random_distractors(rng: np.random.Generator, n: int) -> list[Distractor]:
         shape = str(rng.choice(["box", "cylinder", "sphere"]))
         r = float(rng.uniform(0.01, 0.035))
         h = float(rng.uniform(0.005, 0.03))
-        size = {"box": (r, float(rng.uniform(0.01, 0.035)), h), "cylinder": (r, h), "sphere": (r,)}[shape]
+        size = {"box": (r, float(rng.uniform(0.01, 0.035)), h), "cylinder": (r, h), "sphere": (r,)}[
+            shape
+        ]
         z = h if shape != "sphere" else r
         pos = (float(rng.uniform(-0.45, 0.45)), float(rng.uniform(-0.35, 0.35)), z)
-        out.append(Distractor(shape, pos, size, (*_random_colour(rng), 1.0), float(rng.uniform(0, np.pi))))
+        out.append(
+            Distractor(shape, pos, size, (*_random_colour(rng), 1.0), float(rng.uniform(0, np.pi)))
+        )
     return out
 
 
-def record_clip(out_dir: str | Path, clip: int, *, seed: int, frames_per_clip: int = 12,
-                width: int = 320, height: int = 240, preset: str = "rope-red") -> int:
+def record_clip(
+    out_dir: str | Path,
+    clip: int,
+    *,
+    seed: int,
+    frames_per_clip: int = 12,
+    width: int = 320,
+    height: int = 240,
+    preset: str = "rope-red",
+) -> int:
     """Record one clip; returns the number of frames written."""
     from cableroute.perception.seg_data import write_frame
 
@@ -85,21 +103,33 @@ def record_clip(out_dir: str | Path, clip: int, *, seed: int, frames_per_clip: i
             nodes = world.cable_nodes()
             k = int(rng.integers(8, len(nodes)))
             robot = robots[int(rng.integers(2))]
-            grasp = robot.pick(float(nodes[k, 0]), float(nodes[k, 1]), 0.0, float(rng.uniform(0.02, 0.1)))
+            grasp = robot.pick(
+                float(nodes[k, 0]), float(nodes[k, 1]), 0.0, float(rng.uniform(0.02, 0.1))
+            )
             if grasp.success:
                 target = nodes[k, :2] + rng.normal(0.0, 0.12, 2)
                 target = np.clip(target, [-0.45, -0.35], [0.45, 0.35])
                 mid = 0.5 * (nodes[k, :2] + target)
                 robot.move([[mid[0], mid[1], robot.position[2]]])
                 # mid-motion frame: gripper and lifted cable occlude
-                write_frame(out_dir, first + written, cam.render_rgb(), cam.render_depth(),
-                            gt_mask=cam.cable_mask())
+                write_frame(
+                    out_dir,
+                    first + written,
+                    cam.render_rgb(),
+                    cam.render_depth(),
+                    gt_mask=cam.cable_mask(),
+                )
                 written += 1
                 robot.place(float(target[0]), float(target[1]))
                 robot.release()
             if written < frames_per_clip:
-                write_frame(out_dir, first + written, cam.render_rgb(), cam.render_depth(),
-                            gt_mask=cam.cable_mask())
+                write_frame(
+                    out_dir,
+                    first + written,
+                    cam.render_rgb(),
+                    cam.render_depth(),
+                    gt_mask=cam.cable_mask(),
+                )
                 written += 1
     except SimulationError:
         pass  # an unstable clip is cut short; what was written is valid
@@ -108,9 +138,16 @@ def record_clip(out_dir: str | Path, clip: int, *, seed: int, frames_per_clip: i
     return written
 
 
-def record_segmentation_data(out_dir: str | Path, *, clips: int = 40, frames_per_clip: int = 12,
-                             seed: int = 0, width: int = 320, height: int = 240,
-                             progress: bool = True) -> Path:
+def record_segmentation_data(
+    out_dir: str | Path,
+    *,
+    clips: int = 40,
+    frames_per_clip: int = 12,
+    seed: int = 0,
+    width: int = 320,
+    height: int = 240,
+    progress: bool = True,
+) -> Path:
     """Record ``clips`` clips into ``out_dir`` (resumable), then make colour-filter masks."""
     from tqdm import tqdm
 
@@ -123,7 +160,82 @@ def record_segmentation_data(out_dir: str | Path, *, clips: int = 40, frames_per
         wanted = range(clip * frames_per_clip, (clip + 1) * frames_per_clip)
         if all(i in have for i in wanted):
             continue
-        record_clip(out, clip, seed=seed, frames_per_clip=frames_per_clip, width=width, height=height)
-    write_meta(out, source="simulator", seeds={"seed": seed, "clips": clips, "frames_per_clip": frames_per_clip})
+        record_clip(
+            out, clip, seed=seed, frames_per_clip=frames_per_clip, width=width, height=height
+        )
+    write_meta(
+        out,
+        source="simulator",
+        seeds={"seed": seed, "clips": clips, "frames_per_clip": frames_per_clip},
+    )
     masks_from_frames(out)
+    return out
+
+
+EVAL_PRESETS = (
+    "rope-red",
+    "rope-pink",
+    "rope-lime",
+    "rope-orange",
+    "rope-blue",
+    "thin-rope-red",
+    "usb-red",
+)
+"""Cables of the segmentation evaluation set (rope-red for reference, the others unseen)."""
+
+EVAL_SEED = 10_000
+"""Base seed of the evaluation renders (training recordings use seeds below it)."""
+
+
+def record_eval_set(
+    out_dir: str | Path,
+    *,
+    presets: tuple[str, ...] = EVAL_PRESETS,
+    clips: int = 3,
+    frames_per_clip: int = 10,
+    seed: int = EVAL_SEED,
+    width: int = 640,
+    height: int = 480,
+    progress: bool = True,
+) -> Path:
+    """Render the segmentation evaluation set: one data-set folder per cable preset.
+
+    Preset ``j`` of :data:`EVAL_PRESETS` (or of ``presets``) uses clip seeds
+    ``seed + 1000 * j + k``; every folder has ``frames/`` and ``gt_masks/`` (simulator
+    truth) and ``meta.json``. Existing complete clips are kept (resumable).
+
+    Returns:
+        ``out_dir``.
+    """
+    from tqdm import tqdm
+
+    from cableroute.perception.seg_data import frame_indices, write_meta
+
+    out = Path(out_dir)
+    for j, name in enumerate(presets):
+        if name not in PRESETS:
+            raise SimulationError(f"unknown cable preset {name!r}")
+        folder = out / name
+        folder.mkdir(parents=True, exist_ok=True)
+        have = set(frame_indices(folder)) if (folder / "frames").is_dir() else set()
+        pseed = seed + 1000 * EVAL_PRESETS.index(name) if name in EVAL_PRESETS else seed + 1000 * j
+        for clip in tqdm(range(clips), desc=f"eval {name}", disable=not progress):
+            wanted = range(clip * frames_per_clip, (clip + 1) * frames_per_clip)
+            if all(i in have for i in wanted):
+                continue
+            record_clip(
+                folder,
+                clip,
+                seed=pseed,
+                frames_per_clip=frames_per_clip,
+                width=width,
+                height=height,
+                preset=name,
+            )
+        write_meta(
+            folder,
+            source="simulator-eval",
+            seeds={"seed": pseed, "clips": clips, "frames_per_clip": frames_per_clip},
+            preset=name,
+        )
     return out

@@ -19,8 +19,16 @@ from cableroute.sim.robots import make_robots
 from cableroute.sim.world import CableWorld
 
 
-def record_tracking_sequence(path: str | Path, *, seed: int = 0, fps: float = 10.0, n_nodes: int = 50,
-                             voxel: float = 0.004, width: int = 640, height: int = 480) -> Path:
+def record_tracking_sequence(
+    path: str | Path,
+    *,
+    seed: int = 0,
+    fps: float = 10.0,
+    n_nodes: int = 50,
+    voxel: float = 0.004,
+    width: int = 640,
+    height: int = 480,
+) -> Path:
     """Film one scripted manipulation of a random scenario and save it as ``.npz``."""
     rng = np.random.default_rng(seed)
     sc = perturb(generate_scenario(seed, n_fixtures=(2, 3)), seed)

@@ -56,27 +56,40 @@ class CableWorld:
         distractors: visual clutter objects (:class:`cableroute.sim.mjcf.Distractor`).
     """
 
-    def __init__(self, scenario: Scenario, *, timestep: float = 0.002, settle_time: float = 0.6,
-                 distractors=()):
+    def __init__(
+        self,
+        scenario: Scenario,
+        *,
+        timestep: float = 0.002,
+        settle_time: float = 0.6,
+        distractors=(),
+    ):
         self.scenario = scenario
         self.xml = build_scene_xml(scenario, timestep=timestep, distractors=distractors)
         try:
             self.model = mujoco.MjModel.from_xml_string(self.xml)
         except ValueError as exc:  # MuJoCo reports XML/compile problems as ValueError
-            raise SimulationError(f"scenario {scenario.name!r} does not compile in MuJoCo: {exc}") from exc
+            raise SimulationError(
+                f"scenario {scenario.name!r} does not compile in MuJoCo: {exc}"
+            ) from exc
         self.data = mujoco.MjData(self.model)
         self.fixture_points: list[FixturePoint] = scenario.fixture_points()
         m = self.model
         self._flex_id = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_FLEX, CABLE)
         self._vert_adr = int(m.flex_vertadr[self._flex_id])
         self._n_vert = int(m.flex_vertnum[self._flex_id])
-        self._vertex_body = [m.body(f"{CABLE}_{i}").id if i >= 2 else -1 for i in range(self._n_vert)]
+        self._vertex_body = [
+            m.body(f"{CABLE}_{i}").id if i >= 2 else -1 for i in range(self._n_vert)
+        ]
         dofs = [int(m.body_dofadr[b]) for b in self._vertex_body[2:]]
         self._vertex_dofs = np.array(dofs)[:, None] + np.arange(3)[None, :]
-        self._post_geoms = np.array([m.geom(f"post:{p.name}").id for p in self.fixture_points], dtype=int)
+        self._post_geoms = np.array(
+            [m.geom(f"post:{p.name}").id for p in self.fixture_points], dtype=int
+        )
         self._table_geom = m.geom("table").id
         self._mocap = {g: int(m.body_mocapid[m.body(g).id]) for g in GRIPPER_NAMES}
         self._callbacks: list[tuple[int, StepCallback]] = []
+        self.robots: list = []  # SimRobots acting in this world (they register themselves)
         self._step_count = 0
         self.monitor = SafetyMonitor(self)
         self._set_initial_layout()
@@ -94,7 +107,10 @@ class CableWorld:
         start = np.array([x0, y0])
         direction = np.array([math.cos(heading), math.sin(heading)])
         if sc.layout.kind == "polyline" and sc.layout.points:
-            pts = [start, start + cab.edge_length * direction]  # first edge is clamped along heading
+            pts = [
+                start,
+                start + cab.edge_length * direction,
+            ]  # first edge is clamped along heading
             pts += [np.asarray(p, float) for p in sc.layout.points]
             pts = np.array(pts)
             # continue straight along the last segment so the polyline is long enough
@@ -221,9 +237,7 @@ class CableWorld:
 
     def ground_truth(self, n_nodes: int = 50, robots=()) -> GroundTruth:
         """Snapshot of the ground truth (see :class:`GroundTruth`)."""
-        grippers = tuple(
-            (tuple(float(v) for v in r.position), bool(r.holding)) for r in robots
-        )
+        grippers = tuple((tuple(float(v) for v in r.position), bool(r.holding)) for r in robots)
         return GroundTruth(
             vertices=self.cable_vertices(),
             nodes=self.cable_nodes(n_nodes),

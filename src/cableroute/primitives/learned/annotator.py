@@ -133,11 +133,17 @@ def _release_fast(robot) -> None:
 
 
 def _signs(world, n_nodes: int) -> tuple[NDArray[np.int8], Any]:
-    st = spatial_state(world.cable_nodes(n_nodes), world.fixture_positions(), cable_radius=world.scenario.cable.radius)
+    st = spatial_state(
+        world.cable_nodes(n_nodes),
+        world.fixture_positions(),
+        cable_radius=world.scenario.cable.radius,
+    )
     return st.signs, st
 
 
-def _slack(nodes: NDArray[np.float64], fixtures: NDArray[np.float64], held_xy: NDArray[np.float64]) -> float:
+def _slack(
+    nodes: NDArray[np.float64], fixtures: NDArray[np.float64], held_xy: NDArray[np.float64]
+) -> float:
     """Cable length from the fixed end to the held node over the taut path's length, minus 1."""
     h = nearest_node(nodes, held_xy)
     if h < 1:
@@ -146,7 +152,9 @@ def _slack(nodes: NDArray[np.float64], fixtures: NDArray[np.float64], held_xy: N
     arc = float(polyline_lengths(part)[-1])
     proj = project_onto_cable(part, fixtures)
     touch = sorted(
-        (float(a), tuple(fixtures[i])) for i, (a, dist) in enumerate(zip(proj.arc_length, proj.distance, strict=True)) if dist < 0.025
+        (float(a), tuple(fixtures[i]))
+        for i, (a, dist) in enumerate(zip(proj.arc_length, proj.distance, strict=True))
+        if dist < 0.025
     )
     path = np.array([part[0]] + [p for _, p in touch] + [part[-1]])
     taut = float(polyline_lengths(path)[-1])
@@ -210,11 +218,21 @@ def execute_candidate(
         # As the executor: the step succeeds when the target sign is reached; flipping other
         # (not yet routed) points costs 2 cm of margin each.
         reached = bool(signs[k] == step.target_sign)
-        quality = float(st.signed_distance[k]) * float(step.target_sign) - 0.02 * float(np.sum(changed))
+        quality = float(st.signed_distance[k]) * float(step.target_sign) - 0.02 * float(
+            np.sum(changed)
+        )
     if excess > 0:
         return Outcome(-1.0 - excess, False, reached, strain, force, True, "over-stretched")
     if not reached:
-        return Outcome(-0.5 if kind == "stretch" else -1.0 + 0.5 * math.tanh(quality), False, False, strain, force, True, "target not met")
+        return Outcome(
+            -0.5 if kind == "stretch" else -1.0 + 0.5 * math.tanh(quality),
+            False,
+            False,
+            strain,
+            force,
+            True,
+            "target not met",
+        )
     return Outcome(max(quality, 0.0), True, True, strain, force, True)
 
 
@@ -232,7 +250,9 @@ def _candidates(
             # the lift strains it less), route: from 2
             lo, hi = (1, 9) if kind == "stretch" else (2, 11)
             pol = RulePolicy(
-                c=int(rng.integers(lo, hi)), d=float(rng.uniform(0.02, 0.09)), taut=float(rng.uniform(0.8, 1.0))
+                c=int(rng.integers(lo, hi)),
+                d=float(rng.uniform(0.02, 0.09)),
+                taut=float(rng.uniform(0.8, 1.0)),
             )
         a = pol.act(inp, kind)  # type: ignore[arg-type]
         place = np.array(a.place_xy)
@@ -250,13 +270,21 @@ def _scenario_for_seed(seed: int, config: AnnotatorConfig):
     from cableroute.scenario_gen import generate_scenario, perturb
 
     channel_prob = 0.0 if seed % 2 == 0 else 0.85
-    base = generate_scenario(seed, config.n_fixtures, channel_prob=channel_prob, preset=config.preset)
+    base = generate_scenario(
+        seed, config.n_fixtures, channel_prob=channel_prob, preset=config.preset
+    )
     return perturb(base, seed)
 
 
 def _plan(world, signs) -> list[Step]:
     sc = world.scenario
-    plan = plan_route(signs, sc.goal_signs(), world.fixture_points, fixed_end_xy=sc.fixed_end[:2], cable_length=sc.cable.length)
+    plan = plan_route(
+        signs,
+        sc.goal_signs(),
+        world.fixture_points,
+        fixed_end_xy=sc.fixed_end[:2],
+        cable_length=sc.cable.length,
+    )
     return list(plan.steps)
 
 
@@ -284,11 +312,30 @@ def annotate_seed(seed: int, config: AnnotatorConfig | None = None) -> list[dict
         fresh, fresh_signs, fresh_steps = world.save_state(), signs, steps
         rule = RulePolicy()
         step0 = steps[0]
-        a = rule.act(PrimitiveInput(world.cable_nodes(cfg.n_nodes), fixtures, world.fixture_points, step0, cable_radius=sc.cable.radius), "stretch")
+        a = rule.act(
+            PrimitiveInput(
+                world.cable_nodes(cfg.n_nodes),
+                fixtures,
+                world.fixture_points,
+                step0,
+                cable_radius=sc.cable.radius,
+            ),
+            "stretch",
+        )
         g = robots[0].pick(*a.pick_xy, a.pick_yaw)
         if g.success:
             robots[0].place(*a.place_xy)
-            b = rule.act(PrimitiveInput(world.cable_nodes(cfg.n_nodes), fixtures, world.fixture_points, step0, holder_xy=a.place_xy, cable_radius=sc.cable.radius), step0.primitive)
+            b = rule.act(
+                PrimitiveInput(
+                    world.cable_nodes(cfg.n_nodes),
+                    fixtures,
+                    world.fixture_points,
+                    step0,
+                    holder_xy=a.place_xy,
+                    cable_radius=sc.cable.radius,
+                ),
+                step0.primitive,
+            )
             if robots[1].pick(*b.pick_xy, b.pick_yaw).success:
                 robots[1].place(*b.place_xy)
         for r in (robots[1], robots[0]):
@@ -316,14 +363,23 @@ def annotate_seed(seed: int, config: AnnotatorConfig | None = None) -> list[dict
         snaps = [_robot_snapshot(r) for r in robots]
         nodes = world.cable_nodes(cfg.n_nodes)
         signs_before, _ = _signs(world, cfg.n_nodes)
-        inp = PrimitiveInput(nodes, fixtures, world.fixture_points, step, holder_xy=holder, cable_radius=sc.cable.radius)
+        inp = PrimitiveInput(
+            nodes,
+            fixtures,
+            world.fixture_points,
+            step,
+            holder_xy=holder,
+            cable_radius=sc.cable.radius,
+        )
         cands = _candidates(inp, kind, cfg.n_stretch if kind == "stretch" else cfg.n_route, rng)
         results = []
         for pick, yaw, place in cands:
             world.restore_state(start)
             for r, s in zip(robots, snaps, strict=True):
                 _robot_restore(r, s)
-            results.append(execute_candidate(world, robots, kind, step, pick, yaw, place, cfg, signs_before))
+            results.append(
+                execute_candidate(world, robots, kind, step, pick, yaw, place, cfg, signs_before)
+            )
         scores = np.array([r.score for r in results])
         best = int(np.argmax(scores))
         pick, yaw, place = cands[best]
@@ -338,7 +394,9 @@ def annotate_seed(seed: int, config: AnnotatorConfig | None = None) -> list[dict
                 "fixture_group": fixture_group,
                 "target_index": int(step.fixture_index),
                 "target_sign": int(step.target_sign),
-                "holder_xy": np.array(holder if holder is not None else (np.nan, np.nan), dtype=float),
+                "holder_xy": np.array(
+                    holder if holder is not None else (np.nan, np.nan), dtype=float
+                ),
                 "pick": pick,
                 "place": place,
                 "pick_yaw": float(yaw),
@@ -376,7 +434,13 @@ def annotate_seed(seed: int, config: AnnotatorConfig | None = None) -> list[dict
     return demos
 
 
-def replay_demo(demo_data: dict[str, Any], pick_xy, pick_yaw: float, place_xy, config: AnnotatorConfig | None = None) -> Outcome:
+def replay_demo(
+    demo_data: dict[str, Any],
+    pick_xy,
+    pick_yaw: float,
+    place_xy,
+    config: AnnotatorConfig | None = None,
+) -> Outcome:
     """Run an action from a saved demonstration's start state in a fresh world and score it.
 
     Args:
@@ -393,11 +457,34 @@ def replay_demo(demo_data: dict[str, Any], pick_xy, pick_yaw: float, place_xy, c
     robots = make_robots(world)
     world.restore_state(np.asarray(demo_data["start_state"], dtype=float))
     held = [int(v) for v in np.asarray(demo_data["held_vertices"]).reshape(-1)]
-    _robot_restore(robots[0], {"held": held, "eq": np.asarray(demo_data["held_eq"]).reshape(-1, 3), "yaw": float(demo_data["held_yaw"])})
+    _robot_restore(
+        robots[0],
+        {
+            "held": held,
+            "eq": np.asarray(demo_data["held_eq"]).reshape(-1, 3),
+            "yaw": float(demo_data["held_yaw"]),
+        },
+    )
     step_d = json.loads(str(demo_data["step_json"]))
-    step = Step(**{**step_d, "state_before": tuple(step_d["state_before"]), "state_after": tuple(step_d["state_after"])})
+    step = Step(
+        **{
+            **step_d,
+            "state_before": tuple(step_d["state_before"]),
+            "state_after": tuple(step_d["state_after"]),
+        }
+    )
     signs_before, _ = _signs(world, cfg.n_nodes)
-    return execute_candidate(world, robots, str(demo_data["kind"]), step, np.asarray(pick_xy, float), float(pick_yaw), np.asarray(place_xy, float), cfg, signs_before)
+    return execute_candidate(
+        world,
+        robots,
+        str(demo_data["kind"]),
+        step,
+        np.asarray(pick_xy, float),
+        float(pick_yaw),
+        np.asarray(place_xy, float),
+        cfg,
+        signs_before,
+    )
 
 
 def annotate_and_save(seed: int, out_dir: str, config: AnnotatorConfig) -> dict[str, Any]:
@@ -447,7 +534,14 @@ def generate_dataset(
 
     cfg = config or AnnotatorConfig()
     out = Path(out_dir)
-    write_meta(out, {"annotator": cfg.to_dict(), "canvas": {"size": DEFAULT_SIZE, "extent": DEFAULT_EXTENT}, "created": time.strftime("%Y-%m-%dT%H:%M:%S")})
+    write_meta(
+        out,
+        {
+            "annotator": cfg.to_dict(),
+            "canvas": {"size": DEFAULT_SIZE, "extent": DEFAULT_EXTENT},
+            "created": time.strftime("%Y-%m-%dT%H:%M:%S"),
+        },
+    )
     todo = [int(s) for s in seeds if int(s) not in done_seeds(out)]
     bar = tqdm(total=len(todo), desc="annotate", disable=not progress, unit="seed")
     results: list[dict[str, Any]] = []
@@ -455,7 +549,9 @@ def generate_dataset(
         try:
             import ray
         except ImportError:
-            raise CableRouteError("--ray-address needs Ray: pip install 'cableroute[ray]'") from None
+            raise CableRouteError(
+                "--ray-address needs Ray: pip install 'cableroute[ray]'"
+            ) from None
         if not ray.is_initialized():
             if ray_address == "local":
                 ray.init(num_cpus=max(1, workers), include_dashboard=False, log_to_driver=False)

@@ -90,7 +90,11 @@ def node_noise(sample: StateSample, sigma: float, rng: np.random.Generator) -> S
 
 
 def resample_nodes(
-    sample: StateSample, rng: np.random.Generator, *, m_range: tuple[int, int] = (20, 120), jitter: float = 0.3
+    sample: StateSample,
+    rng: np.random.Generator,
+    *,
+    m_range: tuple[int, int] = (20, 120),
+    jitter: float = 0.3,
 ) -> StateSample:
     """Resample the cable to ``m`` nodes (random in ``m_range``), then back to N nodes whose arc
     positions are jittered by up to ``jitter`` node spacings (ends kept)."""
@@ -132,7 +136,9 @@ def _inside(sample: StateSample, bound: float) -> bool:
     return all(float(np.max(np.abs(p))) <= bound for p in pts)
 
 
-def random_augment(sample: StateSample, rng: np.random.Generator, config: AugmentConfig | None = None) -> StateSample:
+def random_augment(
+    sample: StateSample, rng: np.random.Generator, config: AugmentConfig | None = None
+) -> StateSample:
     """One random augmentation (mirror, rotation, resampling, node noise) of a sample."""
     cfg = config or AugmentConfig()
     out = sample

@@ -121,7 +121,9 @@ def load_demo(path: str | Path) -> Demo:
         raise PrimitiveError(f"cannot read demonstration {path}: {exc}") from None
     version = int(data.get("format_version", -1))
     if version != FORMAT_VERSION:
-        raise PrimitiveError(f"{path}: demonstration format_version {version}, expected {FORMAT_VERSION}")
+        raise PrimitiveError(
+            f"{path}: demonstration format_version {version}, expected {FORMAT_VERSION}"
+        )
     return Demo(
         path=path,
         kind=str(data["kind"]),

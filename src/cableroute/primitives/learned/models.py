@@ -109,5 +109,7 @@ ARCHITECTURES = {"heatmap": HeatmapNet, "regression": RegressionNet}
 def build_model(architecture: str, in_channels: int, **kwargs: int) -> nn.Module:
     """A fresh network of an architecture name (``"heatmap"`` or ``"regression"``)."""
     if architecture not in ARCHITECTURES:
-        raise ValueError(f"unknown architecture {architecture!r}; use one of {sorted(ARCHITECTURES)}")
+        raise ValueError(
+            f"unknown architecture {architecture!r}; use one of {sorted(ARCHITECTURES)}"
+        )
     return ARCHITECTURES[architecture](in_channels, **kwargs)

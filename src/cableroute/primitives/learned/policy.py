@@ -65,7 +65,14 @@ class _LearnedPolicy:
     def canvas(self, inp: PrimitiveInput, kind: PrimitiveKind) -> np.ndarray:
         """(C, H, W) canvas of a policy input."""
         return render_canvas(
-            inp.nodes, inp.fixtures, inp.fixture_points, inp.step, kind, inp.holder_xy, size=self.size, extent=self.extent
+            inp.nodes,
+            inp.fixtures,
+            inp.fixture_points,
+            inp.step,
+            kind,
+            inp.holder_xy,
+            size=self.size,
+            extent=self.extent,
         )
 
     def _forward(self, inp: PrimitiveInput, kind: PrimitiveKind):
@@ -91,8 +98,13 @@ class _LearnedPolicy:
         return self.action_from_points(inp, kind, pick, place, info, flat)
 
     def action_from_points(
-        self, inp: PrimitiveInput, kind: PrimitiveKind, pick: np.ndarray, place: np.ndarray,
-        info: dict[str, Any], flat: bool = False,
+        self,
+        inp: PrimitiveInput,
+        kind: PrimitiveKind,
+        pick: np.ndarray,
+        place: np.ndarray,
+        info: dict[str, Any],
+        flat: bool = False,
     ) -> PrimitiveAction:
         """Snap a predicted pick to the cable and build the action (far-off check included)."""
         from cableroute.spatial import project_onto_cable
@@ -110,7 +122,8 @@ class _LearnedPolicy:
         info.update(
             predicted_pick=[float(pick[0]), float(pick[1])],
             pick_distance=dist,
-            far_off_reason=("flat heatmap" if flat else "") + (" pick far from cable" if dist > self.max_pick_distance else ""),
+            far_off_reason=("flat heatmap" if flat else "")
+            + (" pick far from cable" if dist > self.max_pick_distance else ""),
         )
         return PrimitiveAction(
             kind=kind,
@@ -190,7 +203,9 @@ def load_description(name: str, folder: str | Path | None = None) -> dict[str, A
     return desc
 
 
-def load_learned_policy(name: str, folder: str | Path | None = None) -> HeatmapPolicy | RegressionPolicy:
+def load_learned_policy(
+    name: str, folder: str | Path | None = None
+) -> HeatmapPolicy | RegressionPolicy:
     """Build the ``heatmap`` or ``regression`` policy from its weights (checked by SHA-256).
 
     Args:
@@ -208,7 +223,9 @@ def load_learned_policy(name: str, folder: str | Path | None = None) -> HeatmapP
     blob = pt.read_bytes()
     digest = hashlib.sha256(blob).hexdigest()
     if digest != desc.get("sha256"):
-        raise PrimitiveError(f"{pt}: SHA-256 {digest[:12]}... does not match its JSON ({str(desc.get('sha256'))[:12]}...)")
+        raise PrimitiveError(
+            f"{pt}: SHA-256 {digest[:12]}... does not match its JSON ({str(desc.get('sha256'))[:12]}...)"
+        )
     import io
 
     import torch

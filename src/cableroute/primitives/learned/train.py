@@ -47,6 +47,8 @@ from cableroute.primitives.learned.models import build_model
 
 WEIGHTS_FORMAT_VERSION = 1
 LABEL_SIGMA_PX = 1.0
+DEFAULT_LR = {"heatmap": 2e-3, "regression": 5e-4}
+"""Per-model default learning rates (the regression net collapses to the mean at 2e-3)."""
 MODEL_KWARGS: dict[str, dict[str, int]] = {
     "heatmap": {"width": 16},
     "regression": {"width": 16, "hidden": 64},
@@ -68,7 +70,9 @@ def demo_to_sample(demo: Demo) -> StateSample:
     )
 
 
-def sample_canvas(sample: StateSample, size: int = DEFAULT_SIZE, extent: float = DEFAULT_EXTENT) -> NDArray[np.float32]:
+def sample_canvas(
+    sample: StateSample, size: int = DEFAULT_SIZE, extent: float = DEFAULT_EXTENT
+) -> NDArray[np.float32]:
     """(C, size, size) canvas of a sample (the same renderer the policies use)."""
     return render_canvas_arrays(
         sample.nodes,
@@ -82,7 +86,9 @@ def sample_canvas(sample: StateSample, size: int = DEFAULT_SIZE, extent: float =
     )
 
 
-def heatmap_target(xy: NDArray[np.float64], size: int, extent: float, sigma: float = LABEL_SIGMA_PX) -> NDArray[np.float32]:
+def heatmap_target(
+    xy: NDArray[np.float64], size: int, extent: float, sigma: float = LABEL_SIGMA_PX
+) -> NDArray[np.float32]:
     """(size, size) Gaussian around the pixel of ``xy`` (continuous position), summing to 1."""
     r, c = table_to_pixel(np.asarray(xy, dtype=np.float64), size, extent)
     g = np.arange(size, dtype=np.float64)
@@ -116,7 +122,9 @@ class HeatmapDecoding:
     entropy: NDArray[np.float64]
 
 
-def decode_heatmaps(logits: NDArray[np.floating] | torch.Tensor, size: int, extent: float) -> HeatmapDecoding:
+def decode_heatmaps(
+    logits: NDArray[np.floating] | torch.Tensor, size: int, extent: float
+) -> HeatmapDecoding:
     """Argmax of each map with sub-pixel refinement (probability-weighted mean over the 3x3
     window round the peak), converted to table coordinates.
 
@@ -132,7 +140,12 @@ def decode_heatmaps(logits: NDArray[np.floating] | torch.Tensor, size: int, exte
     for k in range(2):
         p = prob[k]
         r, c = np.unravel_index(int(np.argmax(p)), p.shape)
-        r0, r1, c0, c1 = max(r - 1, 0), min(r + 2, p.shape[0]), max(c - 1, 0), min(c + 2, p.shape[1])
+        r0, r1, c0, c1 = (
+            max(r - 1, 0),
+            min(r + 2, p.shape[0]),
+            max(c - 1, 0),
+            min(c + 2, p.shape[1]),
+        )
         win = p[r0:r1, c0:c1]
         rr, cc = np.mgrid[r0:r1, c0:c1]
         wsum = max(win.sum(), 1e-12)
@@ -143,7 +156,9 @@ def decode_heatmaps(logits: NDArray[np.floating] | torch.Tensor, size: int, exte
     return HeatmapDecoding(pts[0], pts[1], np.array(peaks), np.array(ents))
 
 
-def decode_regression(out: NDArray[np.floating] | torch.Tensor, extent: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+def decode_regression(
+    out: NDArray[np.floating] | torch.Tensor, extent: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """(4,) network output -> pick (2,), place (2,) in m."""
     v = torch.as_tensor(out).detach().double().numpy().reshape(4) * (extent / 2.0)
     return v[:2].copy(), v[2:].copy()
@@ -174,16 +189,24 @@ def split_seeds(seeds: list[int], fraction: float, seed: int) -> set[int]:
     return {int(s) for s in rng.choice(uniq, size=n_val, replace=False)} if n_val else set()
 
 
-def _batch(
-    samples: list[StateSample], cfg: TrainConfig
-) -> tuple[torch.Tensor, torch.Tensor]:
+def _batch(samples: list[StateSample], cfg: TrainConfig) -> tuple[torch.Tensor, torch.Tensor]:
     x = np.stack([sample_canvas(s, cfg.size, cfg.extent) for s in samples])
     if cfg.model == "heatmap":
         y = np.stack(
-            [np.stack([heatmap_target(s.pick, cfg.size, cfg.extent), heatmap_target(s.place, cfg.size, cfg.extent)]) for s in samples]
+            [
+                np.stack(
+                    [
+                        heatmap_target(s.pick, cfg.size, cfg.extent),
+                        heatmap_target(s.place, cfg.size, cfg.extent),
+                    ]
+                )
+                for s in samples
+            ]
         )
     else:
-        y = np.stack([np.concatenate([s.pick, s.place]) / (cfg.extent / 2.0) for s in samples]).astype(np.float32)
+        y = np.stack(
+            [np.concatenate([s.pick, s.place]) / (cfg.extent / 2.0) for s in samples]
+        ).astype(np.float32)
     return torch.from_numpy(x), torch.from_numpy(y)
 
 
@@ -194,7 +217,9 @@ def _loss(model: nn.Module, x: torch.Tensor, y: torch.Tensor, cfg: TrainConfig) 
     return nn.functional.smooth_l1_loss(out, y, beta=0.05)
 
 
-def predict(model: nn.Module, samples: list[StateSample], cfg: TrainConfig) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+def predict(
+    model: nn.Module, samples: list[StateSample], cfg: TrainConfig
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """(M, 2) pick and (M, 2) place predictions of a model, m."""
     model.eval()
     picks, places = [], []
@@ -222,7 +247,9 @@ def errors_cm(model: nn.Module, samples: list[StateSample], cfg: TrainConfig) ->
     e_place = 100 * np.linalg.norm(pl - np.array([s.place for s in samples]), axis=1)
     kinds = np.array([s.kind for s in samples])
     out: dict[str, Any] = {"n": len(samples)}
-    for name, mask in [("all", np.ones(len(samples), bool))] + [(k, kinds == k) for k in ("stretch", "cross", "insert")]:
+    for name, mask in [("all", np.ones(len(samples), bool))] + [
+        (k, kinds == k) for k in ("stretch", "cross", "insert")
+    ]:
         if mask.any():
             out[name] = {
                 "n": int(mask.sum()),
@@ -251,7 +278,7 @@ def train_primitives(
     model: str = "heatmap",
     epochs: int = 40,
     batch_size: int = 32,
-    lr: float = 2e-3,
+    lr: float | None = None,
     seed: int = 0,
     resume: bool = True,
     progress: bool = True,
@@ -264,7 +291,8 @@ def train_primitives(
         data_dir: dataset folder written by the annotator.
         out_dir: where the checkpoint and the final weights go.
         model: ``"heatmap"`` or ``"regression"``.
-        epochs, batch_size, lr: optimisation (AdamW, cosine learning-rate decay).
+        epochs, batch_size, lr: optimisation (AdamW, cosine learning-rate decay); ``lr=None``:
+            :data:`DEFAULT_LR` of the model.
         seed: split, initialisation and augmentation seed.
         resume: continue from ``out_dir/checkpoint.pt`` when its config matches.
         progress: tqdm progress bar.
@@ -281,7 +309,10 @@ def train_primitives(
 
     if model not in MODEL_KWARGS:
         raise PrimitiveError(f"unknown model {model!r}; use heatmap or regression")
-    cfg = TrainConfig(model=model, epochs=epochs, batch_size=batch_size, lr=lr, seed=seed, threads=threads)
+    lr = DEFAULT_LR[model] if lr is None else float(lr)
+    cfg = TrainConfig(
+        model=model, epochs=epochs, batch_size=batch_size, lr=lr, seed=seed, threads=threads
+    )
     torch.set_num_threads(max(1, threads))
     meta = read_meta(data_dir)
     demos = load_dataset(data_dir, valid_only=True)
@@ -307,7 +338,9 @@ def train_primitives(
             start_epoch, history = int(ck["epoch"]), list(ck["history"])
     aug = AugmentConfig()
     t0 = time.perf_counter()
-    bar = tqdm(range(start_epoch, epochs), desc=f"train {model}", disable=not progress, unit="epoch")
+    bar = tqdm(
+        range(start_epoch, epochs), desc=f"train {model}", disable=not progress, unit="epoch"
+    )
     for epoch in bar:
         rng = np.random.default_rng([seed, epoch])
         net.train()
@@ -330,8 +363,14 @@ def train_primitives(
         history.append(entry)
         bar.set_postfix({k: round(v, 3) for k, v in entry.items() if k != "epoch"})
         torch.save(
-            {"config": asdict(cfg), "model": net.state_dict(), "optimizer": opt.state_dict(),
-             "scheduler": sched.state_dict(), "epoch": epoch + 1, "history": history},
+            {
+                "config": asdict(cfg),
+                "model": net.state_dict(),
+                "optimizer": opt.state_dict(),
+                "scheduler": sched.state_dict(),
+                "epoch": epoch + 1,
+                "history": history,
+            },
             ckpt_path,
         )
     bar.close()
