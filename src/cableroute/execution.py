@@ -83,6 +83,11 @@ class ExecutionConfig:
         retry_budget: closed loop only: planned steps allowed beyond the initial plan's length.
         limits: failure-mode-A thresholds.
         settle_time: time the cable is left to settle after both grippers let go, s.
+        compliant: the robots limit their pull (force feedback, beyond the paper): a holding
+            motion stops and puts the cable down once the cable strain reaches
+            ``compliance * limits.max_edge_strain``. Robot implementations honour it (the
+            simulator's through ``MotionLimits.stop_strain``).
+        compliance: fraction of the over-stretching limit at which a compliant robot stops.
         lift_heights: carrying height of each primitive, m: a stretch drags the cable low
             (lifting a short span high would over-stretch it), cross and insert lift it over
             the posts.
@@ -92,6 +97,8 @@ class ExecutionConfig:
     retry_budget: int = 3
     limits: Limits = field(default_factory=Limits)
     settle_time: float = 0.5
+    compliant: bool = False
+    compliance: float = 0.7
     lift_heights: dict[str, float] = field(
         default_factory=lambda: {"stretch": 0.025, "cross": 0.09, "insert": 0.09}
     )

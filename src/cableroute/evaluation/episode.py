@@ -41,6 +41,18 @@ def trial_scenario(scenario: Scenario, seed: int | None) -> Scenario:
     return perturb(scenario, seed)
 
 
+def robot_limits(cfg: ExecutionConfig):
+    """Simulated arm limits for an execution config (compliant: stop below the A limit)."""
+    from cableroute.sim.robots import MotionLimits
+
+    if not cfg.compliant:
+        return MotionLimits()
+    return MotionLimits(
+        stop_strain=cfg.compliance * cfg.limits.max_edge_strain,
+        stop_force=cfg.compliance * cfg.limits.max_fixture_force,
+    )
+
+
 def make_state_source(mode: str, world, *, seed: int = 0, robots=()):
     """The state source of a perception mode (ground truth or the RGB-D estimator)."""
     from cableroute.sim.sources import GroundTruthSource
@@ -107,7 +119,7 @@ def run_episode(
     try:
         sc = trial_scenario(base, seed)
         world = CableWorld(sc)
-        robots = make_robots(world)
+        robots = make_robots(world, robot_limits(cfg))
         source = make_state_source(perception, world, seed=seed or 0, robots=robots)
         truth = GroundTruthSource(world)
         if video is not None:

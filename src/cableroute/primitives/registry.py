@@ -22,9 +22,11 @@ def available_policies() -> list[str]:
 
 
 def best_policy() -> str:
-    """The best policy available: heatmap, then regression, then rule-based."""
+    """The best policy available by the latest measured evaluation (see README)."""
     avail = available_policies()
-    for name in ("heatmap", "regression", "rule"):
+    # measured order (README, Table I on 2026-12-13): the rule baseline currently beats the
+    # learned policies in simulation, so it is preferred until they are retrained
+    for name in ("rule", "heatmap", "regression"):
         if name in avail:
             return name
     return "rule"
