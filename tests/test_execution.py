@@ -93,3 +93,23 @@ def test_impossible_goal_is_flagged_not_raised():
 
     rec = ex.run(EpisodeRecord("t", "rule", "ground_truth", False, [1], ["F"]))
     assert not rec.success and "PlanningError" in rec.error
+
+
+def test_compliant_config_lowers_the_robots_stop_below_the_failure_limit():
+    from cableroute.evaluation.episode import robot_limits
+    from cableroute.execution import Limits
+
+    plain = robot_limits(ExecutionConfig())
+    soft = robot_limits(ExecutionConfig(compliant=True, limits=Limits(max_edge_strain=0.1)))
+    assert soft.stop_strain == pytest.approx(0.07)
+    assert soft.stop_strain < 0.1 < plain.stop_strain
+
+
+def test_step_that_also_flips_another_fixture_is_a_failure():
+    from cableroute.execution import StepRecord
+
+    ex = Executor.__new__(Executor)
+    ex.config = ExecutionConfig()
+    rec = StepRecord(step={}, reached=True, disturbed=["B"], state_after=[1], observed_after=[1])
+    mode, why = ex._classify(rec, far_off=False)
+    assert mode == "B" and "also flipped B" in why

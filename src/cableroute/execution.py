@@ -316,7 +316,9 @@ class Executor:
         # over-stretching is what the robots' pulling does: read the maxima while they held the
         # cable when the monitor distinguishes them (the snap after a release is not a pull)
         strain = float(rec.monitor.get("max_held_strain", rec.monitor.get("max_edge_strain", 0.0)))
-        force = float(rec.monitor.get("max_held_fixture_force", rec.monitor.get("max_fixture_force", 0.0)))
+        force = float(
+            rec.monitor.get("max_held_fixture_force", rec.monitor.get("max_fixture_force", 0.0))
+        )
         if strain > limits.max_edge_strain or force > limits.max_fixture_force:
             return "A", f"over-stretching: strain {strain:.1%}, fixture force {force:.1f} N"
         if rec.observed_after != rec.state_after:

@@ -98,6 +98,10 @@ def record_clip(
     cam = SimCamera(world, seed=seed + clip, width=width, height=height)
     written = 0
     first = clip * frames_per_clip
+
+    def snap(index: int) -> None:
+        write_frame(out_dir, index, cam.render_rgb(), cam.render_depth(), gt_mask=cam.cable_mask())
+
     try:
         while written < frames_per_clip:
             nodes = world.cable_nodes()
@@ -111,25 +115,12 @@ def record_clip(
                 target = np.clip(target, [-0.45, -0.35], [0.45, 0.35])
                 mid = 0.5 * (nodes[k, :2] + target)
                 robot.move([[mid[0], mid[1], robot.position[2]]])
-                # mid-motion frame: gripper and lifted cable occlude
-                write_frame(
-                    out_dir,
-                    first + written,
-                    cam.render_rgb(),
-                    cam.render_depth(),
-                    gt_mask=cam.cable_mask(),
-                )
+                snap(first + written)  # mid-motion frame: gripper and lifted cable occlude
                 written += 1
                 robot.place(float(target[0]), float(target[1]))
                 robot.release()
             if written < frames_per_clip:
-                write_frame(
-                    out_dir,
-                    first + written,
-                    cam.render_rgb(),
-                    cam.render_depth(),
-                    gt_mask=cam.cable_mask(),
-                )
+                snap(first + written)
                 written += 1
     except SimulationError:
         pass  # an unstable clip is cut short; what was written is valid
