@@ -51,7 +51,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from cableroute.errors import CableRouteError
-from cableroute.execution import Limits
+from cableroute.execution import ExecutionConfig, Limits
 from cableroute.geometry import polyline_lengths
 from cableroute.planning import Step, plan_route
 from cableroute.primitives.base import PrimitiveInput, nearest_node, pick_yaw_at
@@ -64,6 +64,9 @@ from cableroute.primitives.learned.dataset import (
 )
 from cableroute.primitives.rule import RulePolicy
 from cableroute.spatial import project_onto_cable, spatial_state
+
+LIFT = ExecutionConfig().lift_heights
+"""Carrying height per primitive: the same as the executor's, so labels match execution."""
 
 ANNOTATOR_VERSION = 3
 
@@ -190,7 +193,7 @@ def execute_candidate(
     world.monitor.reset()
     robot = robots[0] if kind == "stretch" else robots[1]
     try:
-        grasp = robot.pick(float(pick_xy[0]), float(pick_xy[1]), float(pick_yaw))
+        grasp = robot.pick(float(pick_xy[0]), float(pick_xy[1]), float(pick_yaw), LIFT[kind])
         if not grasp.success:
             return Outcome(-2.0, False, False, 0.0, 0.0, False, grasp.message)
         robot.place(float(place_xy[0]), float(place_xy[1]))
@@ -202,7 +205,8 @@ def execute_candidate(
     except CableRouteError as exc:
         return Outcome(-3.0, False, False, 0.0, 0.0, False, f"{type(exc).__name__}: {exc}")
     reading = world.reading()
-    strain, force = float(reading.max_edge_strain), float(reading.max_fixture_force)
+    # the executor's mode-A test: strain and post force while a robot holds the cable
+    strain, force = float(reading.max_held_strain), float(reading.max_held_fixture_force)
     excess = max(strain - lim.max_edge_strain, 0.0) + max(force - lim.max_fixture_force, 0.0) / 10.0
     signs, st = _signs(world, config.n_nodes)
     k = step.fixture_index
@@ -322,7 +326,7 @@ def annotate_seed(seed: int, config: AnnotatorConfig | None = None) -> list[dict
             ),
             "stretch",
         )
-        g = robots[0].pick(*a.pick_xy, a.pick_yaw)
+        g = robots[0].pick(*a.pick_xy, a.pick_yaw, LIFT["stretch"])
         if g.success:
             robots[0].place(*a.place_xy)
             b = rule.act(
@@ -336,7 +340,7 @@ def annotate_seed(seed: int, config: AnnotatorConfig | None = None) -> list[dict
                 ),
                 step0.primitive,
             )
-            if robots[1].pick(*b.pick_xy, b.pick_yaw).success:
+            if robots[1].pick(*b.pick_xy, b.pick_yaw, LIFT[step0.primitive]).success:
                 robots[1].place(*b.place_xy)
         for r in (robots[1], robots[0]):
             if r.holding:
