@@ -15,7 +15,6 @@ Example::
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import time
@@ -29,6 +28,7 @@ import torch.nn.functional as F
 from torch.utils.data import DataLoader
 
 import cableroute
+from cableroute.checksums import sha256_file  # noqa: F401  (re-exported)
 from cableroute.errors import PerceptionError
 from cableroute.perception.seg_data import SegmentationDataset, frame_indices, read_meta
 from cableroute.perception.unet import UNet, build_unet
@@ -254,15 +254,6 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
             f"{path}: not a cableroute segmentation checkpoint (format_version 1)"
         )
     return ck
-
-
-def sha256_file(path: str | Path) -> str:
-    """Hex SHA-256 of a file's bytes."""
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
 
 
 def export_weights(

@@ -19,7 +19,6 @@ three primitives on a demonstration folder (:mod:`~cableroute.primitives.learned
 
 from __future__ import annotations
 
-import hashlib
 import json
 import sys
 import time
@@ -32,6 +31,7 @@ import torch
 from numpy.typing import NDArray
 from torch import nn
 
+from cableroute.checksums import sha256_file  # noqa: F401  (re-exported)
 from cableroute.errors import PrimitiveError
 from cableroute.primitives.learned.augment import AugmentConfig, StateSample, random_augment
 from cableroute.primitives.learned.canvas import (
@@ -259,15 +259,6 @@ def errors_cm(model: nn.Module, samples: list[StateSample], cfg: TrainConfig) ->
                 "place_p90": round(float(np.percentile(e_place[mask], 90)), 2),
             }
     return out
-
-
-def sha256_file(path: str | Path) -> str:
-    """Hex SHA-256 of a file."""
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
 
 
 # --------------------------------------------------------------------- loop
