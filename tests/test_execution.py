@@ -113,3 +113,25 @@ def test_step_that_also_flips_another_fixture_is_a_failure():
     rec = StepRecord(step={}, reached=True, disturbed=["B"], state_after=[1], observed_after=[1])
     mode, why = ex._classify(rec, far_off=False)
     assert mode == "B" and "also flipped B" in why
+
+
+def test_reach_guard_pulls_an_unreachable_place_back_and_records_it():
+    from cableroute.primitives.base import PrimitiveAction, PrimitiveInput
+
+    sc = straight_scenario(FixtureSpec("A", "single", (0.0, 0.05), (1,)))
+    points = sc.fixture_points()
+    x = np.linspace(-0.38, 0.4, 50)
+    nodes = np.c_[x, np.zeros(50), np.zeros(50)]
+    step = plan_route([-1], sc.goal_signs(), points).steps[0]
+    inp = PrimitiveInput(nodes, np.array([p.position for p in points]), points, step)
+    ex = Executor([object(), object()], None, points, RulePolicy())  # type: ignore[list-item]
+    far = PrimitiveAction("stretch", 0, tuple(nodes[6, :2]), 0.0, (0.35, 0.3), 6, True)
+    guarded = ex.guard_reach(far, inp)
+    assert guarded.info["reach"]["clamped"]
+    assert guarded.info["reach"]["requested_place"] == [0.35, 0.3]
+    reach = ex.config.reach_taut * (5 * 0.78 / 49)
+    gap = np.linalg.norm(np.array(guarded.place_xy) - nodes[1, :2])
+    assert np.hypot(gap, ex.config.lift_heights["stretch"]) == pytest.approx(reach, rel=1e-6)
+    near = PrimitiveAction("stretch", 0, tuple(nodes[30, :2]), 0.0, (-0.2, 0.02), 30, True)
+    assert not ex.guard_reach(near, inp).info["reach"]["clamped"]
+    assert ex.guard_reach(near, inp).place_xy == near.place_xy

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any, Protocol
 
 import numpy as np
@@ -28,7 +28,14 @@ from numpy.typing import NDArray
 from cableroute.errors import CableRouteError, PlanningError, SimulationError
 from cableroute.interfaces import GraspResult, Robot
 from cableroute.planning import Plan, Step, plan_route
-from cableroute.primitives.base import Policy, PrimitiveAction, PrimitiveInput, step_primitives
+from cableroute.primitives.base import (
+    Policy,
+    PrimitiveAction,
+    PrimitiveInput,
+    nearest_node,
+    step_primitives,
+)
+from cableroute.primitives.reach import limit_to_reach
 from cableroute.scenario import FixturePoint
 from cableroute.spatial import spatial_state
 
@@ -74,6 +81,24 @@ class Limits:
     max_fixture_force: float = 10.0
 
 
+def overload(monitor: dict[str, Any]) -> tuple[float, float]:
+    """(strain, fixture force) that failure mode A is judged on, from a monitor reading.
+
+    Over-stretching is what the robots' pulling does: the load *sustained* while they held the
+    cable (see :mod:`cableroute.sim.monitors`), falling back to the held maxima and then to the
+    plain maxima for monitors (e.g. a real rig's) that do not tell them apart.
+    """
+    keys = (
+        ("sustained_held_strain", "max_held_strain", "max_edge_strain"),
+        ("sustained_held_fixture_force", "max_held_fixture_force", "max_fixture_force"),
+    )
+    values = []
+    for names in keys:
+        found = next((monitor[k] for k in names if k in monitor), 0.0)
+        values.append(float(found))
+    return values[0], values[1]
+
+
 @dataclass(frozen=True)
 class ExecutionConfig:
     """How an episode is run.
@@ -91,6 +116,10 @@ class ExecutionConfig:
         lift_heights: carrying height of each primitive, m: a stretch drags the cable low
             (lifting a short span high would over-stretch it), cross and insert lift it over
             the posts.
+        reach_guard: pull every policy's place point back within the cable's reach
+            (:mod:`cableroute.primitives.reach`; beyond the paper). Off: the paper's protocol,
+            the policy's points are executed as given.
+        reach_taut: fraction of the available cable length the guard lets a place use.
     """
 
     closed_loop: bool = False
@@ -102,6 +131,8 @@ class ExecutionConfig:
     lift_heights: dict[str, float] = field(
         default_factory=lambda: {"stretch": 0.025, "cross": 0.09, "insert": 0.09}
     )
+    reach_guard: bool = True
+    reach_taut: float = 0.95
 
 
 @dataclass
@@ -238,6 +269,44 @@ class Executor:
             cable_length=self.cable_length,
         )
 
+    def guard_reach(self, action: PrimitiveAction, inp: PrimitiveInput) -> PrimitiveAction:
+        """The action with its place point pulled back within the cable's reach (module
+        :mod:`cableroute.primitives.reach`); ``info["reach"]`` says what was done."""
+        anchor = 1
+        if action.kind != "stretch" and inp.holder_xy is not None:
+            anchor = nearest_node(inp.nodes, inp.holder_xy)
+        check = limit_to_reach(
+            inp.nodes,
+            inp.fixtures,
+            action.pick_node,
+            np.asarray(action.place_xy),
+            anchor_node=anchor,
+            target_xy=inp.target_xy if action.kind == "cross" else None,
+            ignore=self._channel_posts(inp) if action.kind == "insert" else (),
+            lift=float(self.config.lift_heights.get(action.kind, 0.0)),
+            taut=self.config.reach_taut,
+        )
+        info = {
+            **action.info,
+            "reach": {
+                "clamped": check.clamped,
+                "available": round(check.available, 4),
+                "required": round(check.required, 4),
+                "requested_place": [float(v) for v in action.place_xy],
+            },
+        }
+        return replace(action, place_xy=(float(check.place[0]), float(check.place[1])), info=info)
+
+    @staticmethod
+    def _channel_posts(inp: PrimitiveInput) -> tuple[int, ...]:
+        """Indices of the posts of the step's channel."""
+        me = inp.target_point
+        return tuple(
+            i
+            for i, q in enumerate(inp.fixture_points)
+            if q.kind == "channel" and q.fixture == me.fixture
+        )
+
     def _execute_action(self, action: PrimitiveAction) -> GraspResult:
         robot = self.robots[action.robot]
         lift = self.config.lift_heights.get(action.kind)
@@ -277,6 +346,8 @@ class Executor:
                 cable_radius=self.cable_radius,
             )
             action = self.policy.act(inp, kind)
+            if self.config.reach_guard:
+                action = self.guard_reach(action, inp)
             rec.actions.append(action.to_dict())
             far_off = far_off or action.far_off
             grasp = self._execute_action(action)
@@ -313,12 +384,7 @@ class Executor:
 
     def _classify(self, rec: StepRecord, far_off: bool) -> tuple[str | None, str]:
         limits = self.config.limits
-        # over-stretching is what the robots' pulling does: read the maxima while they held the
-        # cable when the monitor distinguishes them (the snap after a release is not a pull)
-        strain = float(rec.monitor.get("max_held_strain", rec.monitor.get("max_edge_strain", 0.0)))
-        force = float(
-            rec.monitor.get("max_held_fixture_force", rec.monitor.get("max_fixture_force", 0.0))
-        )
+        strain, force = overload(rec.monitor)
         if strain > limits.max_edge_strain or force > limits.max_fixture_force:
             return "A", f"over-stretching: strain {strain:.1%}, fixture force {force:.1f} N"
         if rec.observed_after != rec.state_after:

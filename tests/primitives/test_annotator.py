@@ -8,10 +8,14 @@ import numpy as np
 import pytest
 
 from cableroute.errors import PrimitiveError
+from cableroute.planning import plan_route
+from cableroute.primitives.base import PrimitiveInput
 from cableroute.primitives.learned.annotator import (
     AnnotatorConfig,
+    _candidates,
     _slack,
     annotate_seed,
+    channel_axis,
     generate_dataset,
     replay_demo,
 )
@@ -24,6 +28,8 @@ from cableroute.primitives.learned.dataset import (
     save_demo,
     write_meta,
 )
+from cableroute.scenario import FixtureSpec
+from tests.conftest import straight_scenario
 
 TINY = AnnotatorConfig(n_stretch=1, n_route=1, n_fixtures=(1, 2), advance_prob=0.0)
 
@@ -126,3 +132,45 @@ def test_ray_local_gives_the_same_dataset(tmp_path):
     for name in sorted(p.name for p in (tmp_path / "local").glob("demo-*.npz")):
         x, y = load_demo(tmp_path / "local" / name), load_demo(tmp_path / "ray" / name)
         assert np.allclose(x.pick, y.pick) and np.allclose(x.place, y.place)
+
+
+def _channel_input(yaw: float) -> PrimitiveInput:
+    sc = straight_scenario(FixtureSpec("C", "channel", (0.0, 0.06), (1, -1), yaw=yaw))
+    points = sc.fixture_points()
+    fixtures = np.array([p.position for p in points])
+    x = np.linspace(-0.38, 0.4, 50)
+    nodes = np.c_[x, np.zeros(50), np.zeros(50)]
+    signs = [-1, -1]  # the straight cable runs below (right of) both posts
+    step = plan_route(signs, sc.goal_signs(), points).steps[0]
+    return PrimitiveInput(nodes, fixtures, points, step)
+
+
+@pytest.mark.parametrize("yaw", [0.0, 0.6, -0.9])
+def test_channel_axis_runs_through_the_gap_along_the_route(yaw):
+    inp = _channel_input(yaw)
+    centre, axis = channel_axis(inp)
+    assert np.allclose(centre, [0.0, 0.06], atol=1e-9)
+    assert np.allclose(axis, [np.cos(yaw), np.sin(yaw)], atol=1e-9)  # away from the fixed end
+    # stretch candidates for a channel include ones held on the axis before the channel
+    rng = np.random.default_rng(0)
+    cands = _candidates(inp, "stretch", 4, rng)
+    held = [c[2] for c in cands[1::2]]
+    for place in held:
+        rel = place - centre
+        along = float(rel @ axis)
+        assert along < 0.0  # before the channel
+        assert abs(float(rel @ np.array([-axis[1], axis[0]]))) < 0.02  # on the axis
+
+
+def test_training_reads_several_folders_and_refuses_shared_seeds(tmp_path):
+    from cableroute.primitives.learned.train import load_training_demos
+
+    for name, seeds in (("a", [1, 2]), ("b", [3]), ("c", [2])):
+        write_meta(tmp_path / name, {"annotator": TINY.to_dict()})
+        for s in seeds:
+            save_demo(tmp_path / name, _fake_demo(s))
+    demos, metas = load_training_demos([tmp_path / "a", tmp_path / "b"])
+    assert sorted(d.seed for d in demos) == [1, 2, 3] and len(metas) == 2
+    assert len(load_training_demos(tmp_path / "a")[0]) == 2
+    with pytest.raises(PrimitiveError, match="seed 2 is in both"):
+        load_training_demos([tmp_path / "a", tmp_path / "c"])

@@ -123,3 +123,25 @@ def test_untrained_nets_give_valid_actions():
         for kind in ("stretch", "cross", "insert"):
             a = pol.act(inp, kind)
             assert 1 <= a.pick_node < 50 and np.all(np.isfinite(a.place_xy))
+
+
+def test_heatmap_pick_is_taken_on_the_cable_and_far_peak_still_flagged():
+    from cableroute.primitives.learned.canvas import table_to_pixel
+
+    desc = {
+        "canvas": {"size": 64, "extent": 1.0},
+        "far_off": {"min_peak": 0.01, "max_pick_distance": 0.03},
+    }
+    inp = _input()
+    logits = torch.full((2, 64, 64), -5.0)
+    far_r, far_c = np.rint(table_to_pixel(np.array([0.3, 0.35]))).astype(int)  # off the cable
+    logits[0, far_r, far_c] = 10.0
+    j = 25
+    r, c = np.rint(table_to_pixel(inp.nodes[j, :2])).astype(int)
+    logits[0, r, c] = 5.0  # a weaker peak on the cable
+    on_cable = HeatmapPolicy(_Const(logits), desc).act(inp, "stretch")
+    assert abs(on_cable.pick_node - j) <= 1
+    assert on_cable.far_off and np.allclose(on_cable.info["raw_pick"], [0.3, 0.35], atol=0.02)
+    anywhere = HeatmapPolicy(_Const(logits), desc, pick_on_cable=False).act(inp, "stretch")
+    assert anywhere.far_off and "raw_pick" not in anywhere.info
+    assert np.linalg.norm(np.array(anywhere.info["predicted_pick"]) - [0.3, 0.35]) < 0.02

@@ -89,3 +89,19 @@ def test_cross_over_post_with_holder_flips_side(one_post_scenario):
     r1.release()
     r0.release()
     assert spatial_state(w.cable_nodes(), fixtures).signs[0] == -1
+
+
+def test_grasp_snapshot_and_restore_replay_identically(one_post_scenario):
+    w = CableWorld(one_post_scenario)
+    r0, _ = make_robots(w)
+    assert r0.pick(0.2, 0.0, 0.0, 0.025).success
+    state, snap = w.save_state(), r0.grasp_snapshot()
+    r0.place(0.15, 0.1)
+    first = w.cable_vertices().copy()
+    r0.release_in_place()
+    assert not r0.holding
+    w.restore_state(state)
+    r0.restore_grasp(snap)
+    assert r0.holding and r0.held_vertices == tuple(snap["held"])
+    r0.place(0.15, 0.1)
+    np.testing.assert_allclose(w.cable_vertices(), first, atol=1e-9)

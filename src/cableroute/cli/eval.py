@@ -21,6 +21,7 @@ Examples::
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 
 from cableroute.errors import CableRouteError
@@ -108,6 +109,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--list", action="store_true", help="print the trial ids and exit")
     p.add_argument(
+        "--no-reach-guard",
+        action="store_true",
+        help="execute the policies' place points as given (the paper's protocol; default: the "
+        "executor pulls unreachable ones back, docs/primitives.md); trial ids end in |raw",
+    )
+    p.add_argument(
         "--throughput",
         action="store_true",
         help="measure episodes/min on a small fixed set (paper-1..4, rule) with 1 and 2 workers",
@@ -194,12 +201,16 @@ def run(args: argparse.Namespace) -> int:
         n_random=args.count,
         fixtures=tuple(args.fixtures),
     )
+    config["reach_guard"] = not args.no_reach_guard
+    if args.no_reach_guard:
+        specs = [dataclasses.replace(s, reach_guard=False) for s in specs]
     if args.list:
         for s in specs:
             print(s.id)
         print(f"{len(specs)} trials", file=sys.stderr)
         return 0
-    out = args.out or default_out(suite)
+    # keep runs without the guard apart: the tables group trials by policy, perception and loop
+    out = args.out or default_out(suite + ("-raw" if args.no_reach_guard else ""))
     print(f"evaluation {suite}: {len(specs)} trials -> {out}", file=sys.stderr)
     summary = run_evaluation(
         specs,

@@ -79,7 +79,11 @@ def run_annotate(args: argparse.Namespace) -> int:
 
 def add_train_arguments(p: argparse.ArgumentParser) -> None:
     """Options of ``cableroute train primitives``."""
-    p.add_argument("data", help="dataset folder written by `cableroute annotate`")
+    p.add_argument(
+        "data",
+        nargs="+",
+        help="dataset folder(s) written by `cableroute annotate` (their seeds must not overlap)",
+    )
     p.add_argument("--model", choices=("heatmap", "regression", "both"), default="both")
     p.add_argument(
         "--out", default="runs/primitives", help="output folder (one sub-folder per model)"

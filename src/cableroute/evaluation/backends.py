@@ -64,7 +64,7 @@ def run_trial_episode(
         spec.policy,
         seed=spec.seed,
         perception=spec.perception,
-        config=ExecutionConfig(closed_loop=spec.closed_loop),
+        config=ExecutionConfig(closed_loop=spec.closed_loop, reach_guard=spec.reach_guard),
         video=video,
     )
 

@@ -296,7 +296,16 @@ def new_info(
     config: dict[str, Any],
     n_trials: int,
 ) -> dict[str, Any]:
-    """The content of a fresh ``eval_info.json``."""
+    """The content of a fresh ``eval_info.json`` (with the execution settings every trial used:
+    open/closed loop comes from each trial's spec, the rest are the ``ExecutionConfig`` defaults)."""
+    from dataclasses import asdict
+
+    from cableroute.execution import ExecutionConfig
+    from cableroute.sim.monitors import SUSTAIN_TIME
+
+    execution = asdict(ExecutionConfig())
+    execution.pop("closed_loop")
+    execution["sustain_time"] = SUSTAIN_TIME
     return {
         "format_version": EVAL_INFO_FORMAT_VERSION,
         "results_format_version": RESULTS_FORMAT_VERSION,
@@ -305,6 +314,7 @@ def new_info(
         "seeds": sorted(set(int(s) for s in seeds)),
         "config": config,
         "n_trials": n_trials,
+        "execution": execution,
         "package": {"name": "cableroute", "version": package_version()},
         "machine": machine_info(),
         "created": time.time(),

@@ -3,10 +3,18 @@
 They measure what later tells the failure modes apart: over-stretching (mode A: edge strain,
 total length ratio, force on a fixture) from slack (mode B), plus gripper-fixture collisions and
 a cable leaving the table.
+
+Over-stretching is judged on *sustained* load: the value a quantity stayed above for
+``SUSTAIN_TIME`` seconds while a robot held the cable. A simulated rod rings for a few
+milliseconds when a grasp opens or a cable slips off a post (single edges then read 15-20 %
+strain for ~20 ms while the cable as a whole is slack); no cable or fixture breaks from that, and
+no human supervisor (the paper's judge of mode A) would see it. The instantaneous maxima are kept
+in the reading as well.
 """
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import asdict, dataclass
 from typing import TYPE_CHECKING
 
@@ -19,6 +27,36 @@ if TYPE_CHECKING:
 COLLISION_CHECK_EVERY = 10
 """Gripper-fixture distance queries are cheap but not free: run them every this many steps."""
 
+SUSTAIN_TIME = 0.05
+"""s: how long a load must last to count as sustained (see the module docstring)."""
+
+
+class SustainedMax:
+    """Largest value a signal stayed at or above for ``window`` consecutive samples.
+
+    Samples pushed with ``active=False`` (nobody holds the cable) break the run.
+    """
+
+    def __init__(self, window: int):
+        if window < 1:
+            raise ValueError(f"window must be >= 1 sample, got {window}")
+        self._recent: deque[float] = deque(maxlen=int(window))
+        self.value = 0.0
+
+    def reset(self) -> None:
+        """Forget everything."""
+        self._recent.clear()
+        self.value = 0.0
+
+    def push(self, sample: float, active: bool = True) -> None:
+        """Add one sample."""
+        if not active:
+            self._recent.clear()
+            return
+        self._recent.append(float(sample))
+        if len(self._recent) == self._recent.maxlen:
+            self.value = max(self.value, min(self._recent))
+
 
 @dataclass(frozen=True)
 class MonitorReading:
@@ -29,6 +67,9 @@ class MonitorReading:
         max_held_strain: the same while a robot held the cable (what a robot's pulling did;
             excludes the elastic snap-back after a release).
         max_held_fixture_force: largest post contact force while a robot held the cable, N.
+        sustained_held_strain: largest strain that lasted ``SUSTAIN_TIME`` while a robot held
+            the cable (what mode A is judged on).
+        sustained_held_fixture_force: the same for the post contact force, N.
         max_length_ratio: largest (cable length / rest length).
         length_ratio: the current cable length / rest length.
         max_fixture_force: largest total contact normal force on any one post, N.
@@ -43,6 +84,8 @@ class MonitorReading:
     max_edge_strain: float
     max_held_strain: float
     max_held_fixture_force: float
+    sustained_held_strain: float
+    sustained_held_fixture_force: float
     max_length_ratio: float
     length_ratio: float
     max_fixture_force: float
@@ -61,8 +104,9 @@ class MonitorReading:
 class SafetyMonitor:
     """Accumulates :class:`MonitorReading` maxima for one :class:`CableWorld`."""
 
-    def __init__(self, world: CableWorld):
+    def __init__(self, world: CableWorld, sustain_time: float = SUSTAIN_TIME):
         self.world = world
+        self._window = max(1, int(round(sustain_time / world.timestep)))
         m = world.model
         self._rest = world.scenario.cable.edge_length
         self._length = world.scenario.cable.length
@@ -86,6 +130,8 @@ class SafetyMonitor:
         self._max_held_strain = 0.0
         self._held_now = False
         self._max_held_force = 0.0
+        self._sustained_strain = SustainedMax(self._window)
+        self._sustained_force = SustainedMax(self._window)
         self._max_ratio = 0.0
         self._ratio = 1.0
         self._forces = np.zeros(k)
@@ -124,6 +170,8 @@ class SafetyMonitor:
         self._steps += 1
         if self._steps % COLLISION_CHECK_EVERY == 1:
             self._read_collisions()
+        self._sustained_strain.push(self.strain, held)
+        self._sustained_force.push(self.fixture_force, held)
 
     def _read_contact_forces(self) -> None:
         d = self.world.data
@@ -163,6 +211,8 @@ class SafetyMonitor:
             max_edge_strain=self._max_strain,
             max_held_strain=self._max_held_strain,
             max_held_fixture_force=self._max_held_force,
+            sustained_held_strain=self._sustained_strain.value,
+            sustained_held_fixture_force=self._sustained_force.value,
             max_length_ratio=self._max_ratio,
             length_ratio=self._ratio,
             max_fixture_force=float(self._forces.max()) if self._forces.size else 0.0,

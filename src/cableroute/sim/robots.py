@@ -250,16 +250,44 @@ class SimRobot:
         if not self.holding:
             raise PrimitiveError(f"{self.name}: hold() without a grasp")
 
-    def release(self) -> None:
-        """Open the jaws, lift clear of the cable, and go back home."""
+    def _open_jaws(self) -> NDArray[np.float64]:
+        """Let go of the cable and wait for the jaws; returns the point above the release."""
         d = self.world.data
         for i in self._held:
             d.eq_active[self._eq[i]] = 0
         self._held = []
         here = self.position
         self._wait(0.05)
-        self.move([[here[0], here[1], self.limits.lift_height], self.home])
+        return np.array([here[0], here[1], self.limits.lift_height])
+
+    def release(self) -> None:
+        """Open the jaws, lift clear of the cable, and go back home."""
+        self.move([self._open_jaws(), self.home])
         self._wait(self.limits.settle_time)
+
+    def grasp_snapshot(self) -> dict:
+        """The grasp bookkeeping that :meth:`CableWorld.save_state` does not hold.
+
+        The physics state holds ``eq_active`` and the mocap pose; the grasp anchors are model
+        data (``eq_data``) and the held vertices and yaw live here. Pair it with the world state
+        to try several actions from one start (the annotator does).
+        """
+        held = list(self._held)
+        eq = np.array([self.world.model.eq_data[self._eq[i], 0:3] for i in held]).reshape(-1, 3)
+        return {"held": held, "eq": eq, "yaw": float(self._yaw)}
+
+    def restore_grasp(self, snap: dict) -> None:
+        """Undo to a :meth:`grasp_snapshot` (after the world state was restored)."""
+        for i, off in zip(snap["held"], np.asarray(snap["eq"]).reshape(-1, 3), strict=True):
+            self.world.model.eq_data[self._eq[i], 0:3] = off
+            self.world.model.eq_data[self._eq[i], 3:6] = 0.0  # as _close_on sets it
+        self._held = [int(i) for i in snap["held"]]
+        self._yaw = float(snap["yaw"])
+        self.safety_stopped = False
+
+    def release_in_place(self) -> None:
+        """Open the jaws and lift straight up, without going home (fast, for trial runs)."""
+        self.move([self._open_jaws()])
 
     def go_home(self) -> None:
         """Move (without releasing) to the home pose."""

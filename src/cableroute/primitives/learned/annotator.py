@@ -10,19 +10,30 @@ One annotator seed gives two demonstrations, as in the paper's stretch-then-cros
    so the first step is a *cross*; odd seeds: mostly channels, so it is an *insert*); with
    probability ``advance_prob`` the rule policy first executes the plan's first step, so that
    starts with cable already routed round a fixture are represented too;
-2. the *stretch* demonstration from the state before the next planned step;
-3. the *cross* / *insert* demonstration from the state after the best stretch, robot 0 holding
-   (also when that stretch was not valid; ``after_valid_stretch`` records which).
+2. **joint search**: ``n_stretch`` stretch candidates are tried from the state before the next
+   planned step; after each one (robot 0 holding) ``n_route`` cross/insert candidates are tried
+   from the state it left. A stretch is worth the best cross/insert it enables (a stretch exists
+   to make the next primitive work; its own score below only breaks ties, and an invalid stretch
+   ranks below every valid one);
+3. the labels are the best pair: the *stretch* demonstration from the start state, the
+   *cross* / *insert* one from the state after that stretch (``after_valid_stretch`` records
+   whether the stretch met its own conditions).
 
-Candidates: the rule policy's action (``c = 5``, ``d = 5 cm``) and ``n - 1`` variations of it
-(random ``c`` in 1..8 for a stretch, 2..10 otherwise, ``d`` in 2-9 cm, ``taut`` in 0.8-1.0, the place direction turned by
-N(0, 25 deg) about the fixture, place noise N(0, 1 cm)).
+Candidates: the rule policy's action (``c = 5``, ``d = 5 cm``) first. For a step into a channel
+every other candidate lays the cable along the channel's axis (:func:`channel_axis`): the stretch
+holds it on the axis before the channel, as far back as the cable allows with the span to the
+clamp taut, and the insert puts it down on the axis at or just beyond the channel centre (a
+channel at an angle to the cable is otherwise entered across its posts, which presses the cable
+onto their tops). The rest are random variations of the rule (``c`` in 1..8 for a stretch, 2..10
+otherwise, ``d`` in 2-9 cm, ``taut`` in 0.8-1.0, the place direction turned by N(0, 25 deg)
+about the fixture, place noise N(0, 1 cm)).
 
 Scores (higher is better; a demonstration is ``valid`` when its best candidate has score >= 0):
 
-* every candidate: the grasp must succeed and the monitors stay within the
-  :class:`~cableroute.execution.Limits` (edge strain <= 10 %, fixture force <= 6 N), else the
-  score is ``-1 - excess``;
+* every candidate: the grasp must succeed and the load *sustained* while a robot holds stays
+  within the :class:`~cableroute.execution.Limits` (strain <= 10 %, fixture force <= 10 N; the
+  executor's mode-A test, :func:`cableroute.execution.overload`), else the score is
+  ``-1 - excess``;
 * stretch: no other fixture point may change sign while robot 0 holds (the target may already
   reach its target sign), then
   ``score = 0.001 + max(0.1 - w - 0.05 * min(slack, 1), 0)`` with ``w`` the distance from the target fixture to the
@@ -35,7 +46,11 @@ Scores (higher is better; a demonstration is ``valid`` when its best candidate h
   distance of the fixture from the cable on the correct side (m) less 2 cm per other fixture
   point whose sign changed.
 
-Runtime (measured, docs/primitives.md): about 15-25 s of one core per seed.
+A stretch demonstration's ``candidate_scores`` are the joint values of step 2, its ``score`` the
+stretch's own score.
+
+Runtime (measured, docs/primitives.md): 4 + 4 x 3 simulated candidates, about 15 s of one core
+per seed.
 """
 
 from __future__ import annotations
@@ -51,7 +66,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from cableroute.errors import CableRouteError
-from cableroute.execution import ExecutionConfig, Limits
+from cableroute.execution import ExecutionConfig, Limits, overload
 from cableroute.geometry import polyline_lengths
 from cableroute.planning import Step, plan_route
 from cableroute.primitives.base import PrimitiveInput, nearest_node, pick_yaw_at
@@ -68,7 +83,7 @@ from cableroute.spatial import project_onto_cable, spatial_state
 LIFT = ExecutionConfig().lift_heights
 """Carrying height per primitive: the same as the executor's, so labels match execution."""
 
-ANNOTATOR_VERSION = 3
+ANNOTATOR_VERSION = 4
 
 
 @dataclass(frozen=True)
@@ -76,8 +91,8 @@ class AnnotatorConfig:
     """Options of the annotator (recorded in the dataset's ``meta.json``).
 
     Attributes:
-        n_stretch: stretch candidates per demonstration (the rule action included).
-        n_route: cross/insert candidates per demonstration.
+        n_stretch: stretch candidates per seed (the rule action included).
+        n_route: cross/insert candidates tried after each stretch candidate.
         n_fixtures: range of the number of fixtures of the generated scenarios.
         preset: cable preset.
         advance_prob: probability that the rule policy first executes one planned step.
@@ -87,10 +102,10 @@ class AnnotatorConfig:
     """
 
     n_stretch: int = 4
-    n_route: int = 4
+    n_route: int = 3
     n_fixtures: tuple[int, int] = (1, 5)
     preset: str = "rope-red"
-    advance_prob: float = 0.25
+    advance_prob: float = 0.5
     n_nodes: int = 50
     settle_time: float = 0.5
     limits: Limits = field(default_factory=Limits)
@@ -104,35 +119,16 @@ class AnnotatorConfig:
 
 
 # --------------------------------------------------------------- simulation
-def _robot_snapshot(robot) -> dict[str, Any]:
-    """What ``restore_state`` does not restore for one SimRobot: its grasp bookkeeping.
-
-    The physics state (``mjSTATE_INTEGRATION``) holds ``eq_active`` and the mocap poses; the
-    grasp anchors are model data (``eq_data``) and the held list is Python-side.
-    """
-    held = list(robot.held_vertices)
-    eq = np.array([robot.world.model.eq_data[robot._eq[i], 0:3] for i in held]).reshape(-1, 3)
-    return {"held": held, "eq": eq, "yaw": float(robot._yaw)}
+def _save(world, robots) -> tuple[NDArray[np.float64], list[dict[str, Any]]]:
+    """World physics state plus both grippers' grasp bookkeeping."""
+    return world.save_state(), [r.grasp_snapshot() for r in robots]
 
 
-def _robot_restore(robot, snap: dict[str, Any]) -> None:
-    for i, off in zip(snap["held"], snap["eq"], strict=True):
-        robot.world.model.eq_data[robot._eq[i], 0:3] = off
-        robot.world.model.eq_data[robot._eq[i], 3:6] = 0.0  # as SimRobot._close_on sets it
-    robot._held = list(snap["held"])
-    robot._yaw = float(snap["yaw"])
-    robot.safety_stopped = False
-
-
-def _release_fast(robot) -> None:
-    """Open the jaws and lift straight up (the executor also goes home: the cable is not touched)."""
-    d = robot.world.data
-    for i in robot.held_vertices:
-        d.eq_active[robot._eq[i]] = 0
-    robot._held = []
-    here = robot.position
-    robot.world.run(0.05)
-    robot.move([[here[0], here[1], robot.limits.lift_height]])
+def _restore(world, robots, saved: tuple[NDArray[np.float64], list[dict[str, Any]]]) -> None:
+    state, snaps = saved
+    world.restore_state(state)
+    for r, snap in zip(robots, snaps, strict=True):
+        r.restore_grasp(snap)
 
 
 def _signs(world, n_nodes: int) -> tuple[NDArray[np.int8], Any]:
@@ -200,13 +196,13 @@ def execute_candidate(
         if kind != "stretch":
             for r in (robots[1], robots[0]):
                 if r.holding:
-                    _release_fast(r)
+                    r.release_in_place()
             world.run(config.settle_time)
     except CableRouteError as exc:
         return Outcome(-3.0, False, False, 0.0, 0.0, False, f"{type(exc).__name__}: {exc}")
     reading = world.reading()
-    # the executor's mode-A test: strain and post force while a robot holds the cable
-    strain, force = float(reading.max_held_strain), float(reading.max_held_fixture_force)
+    # the executor's mode-A test: strain and post force sustained while a robot holds the cable
+    strain, force = overload(reading.to_dict())
     excess = max(strain - lim.max_edge_strain, 0.0) + max(force - lim.max_fixture_force, 0.0) / 10.0
     signs, st = _signs(world, config.n_nodes)
     k = step.fixture_index
@@ -240,13 +236,104 @@ def execute_candidate(
     return Outcome(max(quality, 0.0), True, True, strain, force, True)
 
 
+Candidate = tuple[NDArray[np.float64], float, NDArray[np.float64]]
+"""One tried action: pick (2,), pick yaw, place (2,)."""
+
+
+def channel_axis(inp: PrimitiveInput) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
+    """(centre, unit axis) of the target's channel, the axis pointing along the route.
+
+    The route comes from the previous fixture point in spatial-state order (the fixed end's side
+    for the first one), so ``centre - a * axis`` lies before the channel and ``centre + b * axis``
+    beyond it. None when the target is a single post.
+    """
+    me = inp.target_point
+    k = inp.step.fixture_index
+    if me.kind != "channel":
+        return None
+    others = [
+        i
+        for i, q in enumerate(inp.fixture_points)
+        if i != k and q.kind == "channel" and q.fixture == me.fixture
+    ]
+    if not others:
+        return None
+    p, q = inp.fixtures[k], inp.fixtures[others[0]]
+    centre = 0.5 * (p + q)
+    across = (q - p) / max(float(np.linalg.norm(q - p)), 1e-9)
+    axis = np.array([-across[1], across[0]])
+    first = min(k, others[0])
+    before = inp.fixtures[first - 1] if first > 0 else inp.nodes[0, :2]
+    if float(np.dot(axis, centre - before)) < 0.0:
+        axis = -axis
+    return centre, axis
+
+
+def _axis_candidate(inp: PrimitiveInput, kind: str, rng: np.random.Generator) -> Candidate | None:
+    """An action that lays the cable along the channel's axis (insert steps only).
+
+    Stretch: pick ``c`` nodes before the node nearest the channel and hold it on the axis before
+    the channel, as far back as the arc length to the channel (clamped toward node 1 like the
+    rule so the held span stays taut, not stretched). Insert: pick ``c`` nodes beyond it and put
+    it down on the axis at or just beyond the channel centre.
+    """
+    found = channel_axis(inp)
+    if found is None:
+        return None
+    centre, axis = found
+    nodes = inp.nodes
+    last = nodes.shape[0] - 1
+    j = nearest_node(nodes, centre)
+    s = polyline_lengths(nodes[:, :2])
+    normal = np.array([-axis[1], axis[0]])
+    if kind == "stretch":
+        pick = int(np.clip(j - int(rng.integers(3, 9)), 1, last))
+        a = max(float(s[j] - s[pick]), inp.node_spacing) * float(rng.uniform(0.8, 1.1))
+        start = centre + rng.normal(0.0, 0.004) * normal
+        reach = float(rng.uniform(0.85, 1.0)) * float(s[pick] - s[1])
+        place = start - _setback_within(start, -axis, a, nodes[1, :2], reach) * axis
+    else:
+        pick = min(j + int(rng.integers(2, 9)), last)
+        if inp.holder_xy is not None:
+            pick = max(pick, min(nearest_node(nodes, inp.holder_xy) + 1, last))
+        place = centre + float(rng.uniform(-0.01, 0.05)) * axis + rng.normal(0.0, 0.003) * normal
+    return nodes[pick, :2].copy(), pick_yaw_at(nodes, pick), np.asarray(place, dtype=float)
+
+
+def _setback_within(
+    start: NDArray[np.float64],
+    direction: NDArray[np.float64],
+    wanted: float,
+    anchor: NDArray[np.float64],
+    reach: float,
+) -> float:
+    """Largest ``t <= wanted`` with ``|start + t * direction - anchor| <= reach`` (0 if none):
+    how far back along the axis the held point may go with the span to the clamp taut."""
+    rel = start - anchor
+    b = float(rel @ direction)
+    c = float(rel @ rel) - reach * reach
+    disc = b * b - c
+    if disc < 0.0:
+        return 0.0
+    hi = -b + math.sqrt(disc)
+    return float(np.clip(wanted, 0.0, max(hi, 0.0)))
+
+
 def _candidates(
     inp: PrimitiveInput, kind: str, n: int, rng: np.random.Generator
-) -> list[tuple[NDArray[np.float64], float, NDArray[np.float64]]]:
-    """Rule action first, then ``n - 1`` random variations of it (module doc)."""
+) -> list[Candidate]:
+    """Rule action first, then ``n - 1`` others (module doc): for a step into a channel every
+    other one lays the cable along the channel axis, the rest are random variations of the rule.
+    """
     out = []
     nodes = inp.nodes
+    into_channel = inp.target_point.kind == "channel"
     for i in range(n):
+        if i % 2 == 1 and into_channel:
+            axis_cand = _axis_candidate(inp, kind, rng)
+            if axis_cand is not None:
+                out.append(axis_cand)
+                continue
         if i == 0:
             pol = RulePolicy()
         else:
@@ -344,7 +431,7 @@ def annotate_seed(seed: int, config: AnnotatorConfig | None = None) -> list[dict
                 robots[1].place(*b.place_xy)
         for r in (robots[1], robots[0]):
             if r.holding:
-                _release_fast(r)
+                r.release_in_place()
         world.run(cfg.settle_time)
         signs, _ = _signs(world, cfg.n_nodes)
         try:
@@ -359,82 +446,121 @@ def annotate_seed(seed: int, config: AnnotatorConfig | None = None) -> list[dict
     fixture_kind = np.array([p.kind for p in world.fixture_points])
     names = [p.fixture for p in world.fixture_points]
     fixture_group = np.array([names.index(n) for n in names], dtype=np.int64)
-    demos = []
-    holder = None
-    stretch_valid = True
-    for kind in ("stretch", step.primitive):
-        start = world.save_state()
-        snaps = [_robot_snapshot(r) for r in robots]
-        nodes = world.cable_nodes(cfg.n_nodes)
-        signs_before, _ = _signs(world, cfg.n_nodes)
-        inp = PrimitiveInput(
-            nodes,
-            fixtures,
-            world.fixture_points,
-            step,
-            holder_xy=holder,
-            cable_radius=sc.cable.radius,
+    base = {
+        "seed": int(seed),
+        "fixtures": fixtures,
+        "fixture_kind": fixture_kind,
+        "fixture_group": fixture_group,
+        "target_index": int(step.fixture_index),
+        "target_sign": int(step.target_sign),
+        "scenario": scenario_json,
+        "step_json": json.dumps(asdict(step)),
+    }
+    return _joint_search(world, robots, step, cfg, rng, base)
+
+
+def _inp(world, step: Step, cfg: AnnotatorConfig, holder) -> PrimitiveInput:
+    return PrimitiveInput(
+        world.cable_nodes(cfg.n_nodes),
+        world.fixture_positions(),
+        world.fixture_points,
+        step,
+        holder_xy=holder,
+        cable_radius=world.scenario.cable.radius,
+    )
+
+
+def _try_all(world, robots, saved, kind, step, cands, cfg) -> list[Outcome]:
+    """Run every candidate from the same saved start."""
+    _restore(world, robots, saved)
+    signs_before, _ = _signs(world, cfg.n_nodes)
+    out = []
+    for pick, yaw, place in cands:
+        _restore(world, robots, saved)
+        out.append(
+            execute_candidate(world, robots, kind, step, pick, yaw, place, cfg, signs_before)
         )
-        cands = _candidates(inp, kind, cfg.n_stretch if kind == "stretch" else cfg.n_route, rng)
-        results = []
-        for pick, yaw, place in cands:
-            world.restore_state(start)
-            for r, s in zip(robots, snaps, strict=True):
-                _robot_restore(r, s)
-            results.append(
-                execute_candidate(world, robots, kind, step, pick, yaw, place, cfg, signs_before)
-            )
-        scores = np.array([r.score for r in results])
-        best = int(np.argmax(scores))
-        pick, yaw, place = cands[best]
-        h = snaps[0]
-        demos.append(
-            {
-                "kind": kind,
-                "seed": int(seed),
-                "nodes": nodes,
-                "fixtures": fixtures,
-                "fixture_kind": fixture_kind,
-                "fixture_group": fixture_group,
-                "target_index": int(step.fixture_index),
-                "target_sign": int(step.target_sign),
-                "holder_xy": np.array(
-                    holder if holder is not None else (np.nan, np.nan), dtype=float
-                ),
-                "pick": pick,
-                "place": place,
-                "pick_yaw": float(yaw),
-                "pick_node": nearest_node(nodes, pick),
-                "score": float(scores[best]),
-                "valid": bool(results[best].valid),
-                "reached": bool(results[best].reached),
-                "candidates": np.array([[*c[0], *c[2], c[1]] for c in cands]),
-                "candidate_scores": scores,
-                "strain": results[best].strain,
-                "force": results[best].force,
-                "start_state": start,
-                "held_vertices": np.array(h["held"], dtype=np.int64),
-                "held_eq": np.asarray(h["eq"], dtype=float).reshape(-1, 3),
-                "held_yaw": float(h["yaw"]),
-                "scenario": scenario_json,
-                "step_json": json.dumps(asdict(step)),
-                "after_valid_stretch": bool(stretch_valid),
-            }
-        )
-        if kind != "stretch" or not results[best].grasped:
-            break
-        # Even when no stretch met every condition (typically: the target is so close to the
-        # clamp that lifting the cable before it strains it > 10 %), the cross/insert is
-        # annotated from the best stretch's state; its demo records ``after_valid_stretch``.
-        stretch_valid = bool(results[best].valid)
-        # Continue from the best stretch, robot 0 holding (re-run it: the last try may differ).
-        world.restore_state(start)
-        for r, s in zip(robots, snaps, strict=True):
-            _robot_restore(r, s)
-        execute_candidate(world, robots, kind, step, pick, yaw, place, cfg, signs_before)
-        if not robots[0].holding:
-            break
+    return out
+
+
+def _demo_arrays(base, kind, nodes, holder, cands, scores, best, outcome, saved, after_valid):
+    pick, yaw, place = cands[best]
+    snap = saved[1][0]
+    return {
+        **base,
+        "kind": kind,
+        "nodes": nodes,
+        "holder_xy": np.array(holder if holder is not None else (np.nan, np.nan), dtype=float),
+        "pick": pick,
+        "place": place,
+        "pick_yaw": float(yaw),
+        "pick_node": nearest_node(nodes, pick),
+        "score": float(scores[best]),
+        "valid": bool(outcome.valid),
+        "reached": bool(outcome.reached),
+        "candidates": np.array([[*c[0], *c[2], c[1]] for c in cands]),
+        "candidate_scores": np.asarray(scores, dtype=float),
+        "strain": outcome.strain,
+        "force": outcome.force,
+        "start_state": saved[0],
+        "held_vertices": np.array(snap["held"], dtype=np.int64),
+        "held_eq": np.asarray(snap["eq"], dtype=float).reshape(-1, 3),
+        "held_yaw": float(snap["yaw"]),
+        "after_valid_stretch": bool(after_valid),
+    }
+
+
+def _joint_search(world, robots, step: Step, cfg: AnnotatorConfig, rng, base) -> list[dict]:
+    """Stretch and cross/insert chosen together (module doc): every stretch candidate is followed
+    by ``n_route`` cross/insert candidates from the state it leaves; a stretch is as good as the
+    best cross/insert it enables (its own score breaks ties), and that pair is the label."""
+    start = _save(world, robots)
+    nodes = world.cable_nodes(cfg.n_nodes)
+    stretch_cands = _candidates(_inp(world, step, cfg, None), "stretch", cfg.n_stretch, rng)
+    signs_before, _ = _signs(world, cfg.n_nodes)
+    stretch_out: list[Outcome] = []
+    joint = np.full(len(stretch_cands), -10.0)
+    routes: dict[int, tuple] = {}
+    for i, cand in enumerate(stretch_cands):
+        _restore(world, robots, start)
+        res = execute_candidate(world, robots, "stretch", step, *cand, cfg, signs_before)
+        stretch_out.append(res)
+        if not res.grasped or not robots[0].holding:
+            joint[i] = res.score - 5.0
+            continue
+        mid = _save(world, robots)
         holder = tuple(float(v) for v in robots[0].position[:2])
+        mid_nodes = world.cable_nodes(cfg.n_nodes)
+        route_cands = _candidates(_inp(world, step, cfg, holder), step.primitive, cfg.n_route, rng)
+        route_out = _try_all(world, robots, mid, step.primitive, step, route_cands, cfg)
+        rs = np.array([r.score for r in route_out])
+        best_r = int(np.argmax(rs))
+        # invalid stretches rank below valid ones whatever their route did
+        joint[i] = float(rs[best_r]) + 1e-3 * res.score - (0.0 if res.valid else 4.0)
+        routes[i] = (mid, holder, mid_nodes, route_cands, rs, best_r, route_out[best_r])
+    best = int(np.argmax(joint))
+    demos = [
+        _demo_arrays(
+            base, "stretch", nodes, None, stretch_cands, joint, best, stretch_out[best], start, True
+        )
+    ]
+    demos[0]["score"] = float(stretch_out[best].score)
+    if best in routes:
+        mid, holder, mid_nodes, route_cands, rs, best_r, outcome = routes[best]
+        demos.append(
+            _demo_arrays(
+                base,
+                step.primitive,
+                mid_nodes,
+                holder,
+                route_cands,
+                rs,
+                best_r,
+                outcome,
+                mid,
+                stretch_out[best].valid,
+            )
+        )
     return demos
 
 
@@ -461,13 +587,12 @@ def replay_demo(
     robots = make_robots(world)
     world.restore_state(np.asarray(demo_data["start_state"], dtype=float))
     held = [int(v) for v in np.asarray(demo_data["held_vertices"]).reshape(-1)]
-    _robot_restore(
-        robots[0],
+    robots[0].restore_grasp(
         {
             "held": held,
             "eq": np.asarray(demo_data["held_eq"]).reshape(-1, 3),
             "yaw": float(demo_data["held_yaw"]),
-        },
+        }
     )
     step_d = json.loads(str(demo_data["step_json"]))
     step = Step(

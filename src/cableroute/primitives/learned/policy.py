@@ -8,8 +8,11 @@ node (``pick_node``, ``pick_yaw`` from :func:`~cableroute.primitives.base.pick_y
 cross/insert while robot 0 holds, a pick at or before the held node is moved one node past it
 (as the rule policy does: picking between the clamp and the holder cannot route the cable).
 
-Far-off prediction (the paper's failure mode C): ``far_off=True`` when the predicted pick lies
-more than ``max_pick_distance`` (3 cm) from the cable, or (heatmap) when the pick or the place
+The heatmap's pick is the argmax over the pick map's pixels on the cable (dilated by one pixel;
+``pick_on_cable=False``: the whole map, as the paper): a grasp can only land on the cable.
+
+Far-off prediction (the paper's failure mode C): ``far_off=True`` when the predicted pick (for the
+heatmap: the whole map's argmax) lies more than ``max_pick_distance`` (3 cm) from the cable, or (heatmap) when the pick or the place
 map is flat, i.e. its peak pixel probability is below ``min_peak``. ``info`` records the peak
 probabilities, the entropies and the pick's distance to the cable.
 
@@ -75,10 +78,8 @@ class _LearnedPolicy:
             extent=self.extent,
         )
 
-    def _forward(self, inp: PrimitiveInput, kind: PrimitiveKind):
-        if kind not in PRIMITIVE_KINDS:
-            raise PrimitiveError(f"unknown primitive kind {kind!r}; use one of {PRIMITIVE_KINDS}")
-        x = self._torch.from_numpy(self.canvas(inp, kind)[None])
+    def _forward(self, canvas: np.ndarray):
+        x = self._torch.from_numpy(canvas[None])
         # A net this small runs fastest on one thread (and does not fight parallel trials for
         # cores); torch's setting is global, so it is restored afterwards.
         threads = self._torch.get_num_threads()
@@ -89,13 +90,21 @@ class _LearnedPolicy:
         finally:
             self._torch.set_num_threads(threads)
 
-    def _decode(self, out: Any) -> tuple[np.ndarray, np.ndarray, dict[str, Any], bool]:
+    def _decode(
+        self, out: Any, canvas: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, dict[str, Any], bool]:
         raise NotImplementedError
 
     def act(self, inp: PrimitiveInput, kind: PrimitiveKind) -> PrimitiveAction:
         """Pick and place for ``kind`` serving ``inp.step`` (module doc)."""
-        pick, place, info, flat = self._decode(self._forward(inp, kind))
-        return self.action_from_points(inp, kind, pick, place, info, flat)
+        if kind not in PRIMITIVE_KINDS:
+            raise PrimitiveError(f"unknown primitive kind {kind!r}; use one of {PRIMITIVE_KINDS}")
+        canvas = self.canvas(inp, kind)
+        pick, place, info, flat = self._decode(self._forward(canvas), canvas)
+        raw = info.get("raw_pick")
+        return self.action_from_points(
+            inp, kind, pick, place, info, flat, far_check=None if raw is None else np.array(raw)
+        )
 
     def action_from_points(
         self,
@@ -105,12 +114,18 @@ class _LearnedPolicy:
         place: np.ndarray,
         info: dict[str, Any],
         flat: bool = False,
+        far_check: np.ndarray | None = None,
     ) -> PrimitiveAction:
-        """Snap a predicted pick to the cable and build the action (far-off check included)."""
+        """Snap a predicted pick to the cable and build the action (far-off check included).
+
+        ``far_check``: the point whose distance to the cable decides a far-off prediction
+        (default ``pick``; the heatmap passes its unrestricted argmax).
+        """
         from cableroute.spatial import project_onto_cable
 
         nodes = inp.nodes
-        dist = float(project_onto_cable(nodes, np.asarray(pick, float)[None]).distance[0])
+        probe = np.asarray(pick if far_check is None else far_check, float)
+        dist = float(project_onto_cable(nodes, probe[None]).distance[0])
         j = nearest_node(nodes, pick)
         if kind != "stretch" and inp.holder_xy is not None:
             held = nearest_node(nodes, inp.holder_xy)
@@ -148,10 +163,20 @@ class HeatmapPolicy(_LearnedPolicy):
 
     name = "heatmap"
 
-    def _decode(self, out):
+    def __init__(self, net: Any, description: dict[str, Any], pick_on_cable: bool = True):
+        super().__init__(net, description)
+        self.pick_on_cable = bool(pick_on_cable)
+
+    def _decode(self, out, canvas):
+        from scipy.ndimage import binary_dilation
+
+        from cableroute.primitives.learned.canvas import CHANNELS
         from cableroute.primitives.learned.train import decode_heatmaps
 
-        d = decode_heatmaps(out, self.size, self.extent)
+        mask = None
+        if self.pick_on_cable:
+            mask = binary_dilation(canvas[CHANNELS.index("cable")] > 0, iterations=1)
+        d = decode_heatmaps(out, self.size, self.extent, pick_mask=mask)
         flat = bool(np.min(d.peak) < self.min_peak)
         info = {
             "pick_peak": float(d.peak[0]),
@@ -159,6 +184,8 @@ class HeatmapPolicy(_LearnedPolicy):
             "pick_entropy": float(d.entropy[0]),
             "place_entropy": float(d.entropy[1]),
         }
+        if d.raw_pick is not None:
+            info["raw_pick"] = [float(d.raw_pick[0]), float(d.raw_pick[1])]
         return d.pick, d.place, info, flat
 
 
@@ -172,7 +199,7 @@ class RegressionPolicy(_LearnedPolicy):
 
     name = "regression"
 
-    def _decode(self, out):
+    def _decode(self, out, canvas):
         from cableroute.primitives.learned.train import decode_regression
 
         pick, place = decode_regression(out, self.extent)

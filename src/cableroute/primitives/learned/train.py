@@ -22,6 +22,7 @@ from __future__ import annotations
 import json
 import sys
 import time
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -120,40 +121,53 @@ class HeatmapDecoding:
     place: NDArray[np.float64]
     peak: NDArray[np.float64]
     entropy: NDArray[np.float64]
+    raw_pick: NDArray[np.float64] | None = None
+    """The pick map's unrestricted argmax when ``pick_mask`` restricted ``pick``."""
+
+
+def _refined_argmax(p: NDArray[np.float64], size: int, extent: float) -> NDArray[np.float64]:
+    r, c = np.unravel_index(int(np.argmax(p)), p.shape)
+    r0, r1, c0, c1 = max(r - 1, 0), min(r + 2, p.shape[0]), max(c - 1, 0), min(c + 2, p.shape[1])
+    win = p[r0:r1, c0:c1]
+    rr, cc = np.mgrid[r0:r1, c0:c1]
+    wsum = max(win.sum(), 1e-12)
+    rc = np.array([(rr * win).sum() / wsum, (cc * win).sum() / wsum])
+    return pixel_to_table(rc, size, extent)
 
 
 def decode_heatmaps(
-    logits: NDArray[np.floating] | torch.Tensor, size: int, extent: float
+    logits: NDArray[np.floating] | torch.Tensor,
+    size: int,
+    extent: float,
+    pick_mask: NDArray[np.bool_] | None = None,
 ) -> HeatmapDecoding:
     """Argmax of each map with sub-pixel refinement (probability-weighted mean over the 3x3
     window round the peak), converted to table coordinates.
 
     Args:
         logits: (2, H, W) pick and place logits.
+        pick_mask: (H, W) pixels a pick may lie on (the cable's); the pick is the argmax over
+            them (``raw_pick`` keeps the unrestricted one). None or empty: the whole map.
 
     Returns:
         pick, place (2,) in m; peak (2,) largest pixel probability; entropy (2,) in nats.
     """
     x = torch.as_tensor(logits, dtype=torch.float32).detach()
     prob = torch.softmax(x.flatten(1), dim=-1).reshape(x.shape).numpy().astype(np.float64)
+    raw_pick = None
+    if pick_mask is not None and np.any(pick_mask):
+        raw_pick = _refined_argmax(prob[0], size, extent)
     pts, peaks, ents = [], [], []
     for k in range(2):
         p = prob[k]
         r, c = np.unravel_index(int(np.argmax(p)), p.shape)
-        r0, r1, c0, c1 = (
-            max(r - 1, 0),
-            min(r + 2, p.shape[0]),
-            max(c - 1, 0),
-            min(c + 2, p.shape[1]),
-        )
-        win = p[r0:r1, c0:c1]
-        rr, cc = np.mgrid[r0:r1, c0:c1]
-        wsum = max(win.sum(), 1e-12)
-        rc = np.array([(rr * win).sum() / wsum, (cc * win).sum() / wsum])
-        pts.append(pixel_to_table(rc, size, extent))
         peaks.append(float(p[r, c]))
         ents.append(float(-(p * np.log(np.maximum(p, 1e-30))).sum()))
-    return HeatmapDecoding(pts[0], pts[1], np.array(peaks), np.array(ents))
+        if k == 0 and raw_pick is not None:
+            pts.append(_refined_argmax(np.where(pick_mask, p, 0.0), size, extent))
+            continue
+        pts.append(_refined_argmax(p, size, extent))
+    return HeatmapDecoding(pts[0], pts[1], np.array(peaks), np.array(ents), raw_pick)
 
 
 def decode_regression(
@@ -262,8 +276,35 @@ def errors_cm(model: nn.Module, samples: list[StateSample], cfg: TrainConfig) ->
 
 
 # --------------------------------------------------------------------- loop
+def load_training_demos(
+    data_dirs: str | Path | Sequence[str | Path],
+) -> tuple[list[Demo], list[dict[str, Any]]]:
+    """The valid demonstrations and the ``meta.json`` of one or several dataset folders.
+
+    Raises:
+        PrimitiveError: a folder is not a dataset, or two folders hold the same seed (the same
+            scenario twice would leak between the training and validation splits).
+    """
+    dirs = [data_dirs] if isinstance(data_dirs, (str, Path)) else list(data_dirs)
+    demos: list[Demo] = []
+    metas: list[dict[str, Any]] = []
+    owner: dict[int, str] = {}
+    for folder in dirs:
+        metas.append(read_meta(folder))
+        found = load_dataset(folder, valid_only=True)
+        for seed in sorted({d.seed for d in found}):
+            if seed in owner:
+                raise PrimitiveError(
+                    f"seed {seed} is in both {owner[seed]} and {folder}: annotate disjoint "
+                    "seed ranges (cableroute annotate --seeds START:END)"
+                )
+            owner[seed] = str(folder)
+        demos += found
+    return demos, metas
+
+
 def train_primitives(
-    data_dir: str | Path,
+    data_dir: str | Path | Sequence[str | Path],
     out_dir: str | Path,
     *,
     model: str = "heatmap",
@@ -279,7 +320,7 @@ def train_primitives(
     """Train one primitive network on a demonstration folder (module doc).
 
     Args:
-        data_dir: dataset folder written by the annotator.
+        data_dir: dataset folder written by the annotator, or several with disjoint seeds.
         out_dir: where the checkpoint and the final weights go.
         model: ``"heatmap"`` or ``"regression"``.
         epochs, batch_size, lr: optimisation (AdamW, cosine learning-rate decay); ``lr=None``:
@@ -305,8 +346,7 @@ def train_primitives(
         model=model, epochs=epochs, batch_size=batch_size, lr=lr, seed=seed, threads=threads
     )
     torch.set_num_threads(max(1, threads))
-    meta = read_meta(data_dir)
-    demos = load_dataset(data_dir, valid_only=True)
+    demos, metas = load_training_demos(data_dir)
     if len(demos) < 2:
         raise PrimitiveError(f"{data_dir}: {len(demos)} valid demonstrations; need at least 2")
     val_seeds = split_seeds([d.seed for d in demos], cfg.val_fraction, seed)
@@ -376,8 +416,10 @@ def train_primitives(
         "canvas": {"size": cfg.size, "extent": cfg.extent, "channels": list(CHANNELS)},
         "train_config": asdict(cfg),
         "data": {
-            "folder": str(data_dir),
-            "annotator": meta.get("annotator"),
+            "folders": [
+                str(p) for p in ([data_dir] if isinstance(data_dir, (str, Path)) else data_dir)
+            ],
+            "annotator": [m.get("annotator") for m in metas],
             "demonstrations": {k: kinds.count(k) for k in ("stretch", "cross", "insert")},
             "train": len(train),
             "val": len(val),
