@@ -24,8 +24,8 @@ def available_policies() -> list[str]:
 def best_policy() -> str:
     """The best policy available by the latest measured evaluation (see README)."""
     avail = available_policies()
-    # measured order (README, Table I on 2026-12-13): the rule baseline currently beats the
-    # learned policies in simulation, so it is preferred until they are retrained
+    # measured order (README, Table I on 2026-12-13, session 2, weights v6): the rule baseline
+    # still beats the learned policies in simulation, so it is preferred until they improve
     for name in ("rule", "heatmap", "regression"):
         if name in avail:
             return name
