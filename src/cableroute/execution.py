@@ -117,8 +117,11 @@ class ExecutionConfig:
             (lifting a short span high would over-stretch it), cross and insert lift it over
             the posts.
         reach_guard: pull every policy's place point back within the cable's reach
-            (:mod:`cableroute.primitives.reach`; beyond the paper). Off: the paper's protocol,
-            the policy's points are executed as given.
+            (:mod:`cableroute.primitives.reach`; beyond the paper). Off (default): the paper's
+            protocol, the policy's points are executed as given. Measured 2026-12-13, the guard
+            turns some over-stretching into slack failures without raising success (Table I)
+            and breaks the rule policy on the default scenario (0/4 seeds against 4/4), so it is
+            opt-in.
         reach_taut: fraction of the available cable length the guard lets a place use.
     """
 
@@ -131,7 +134,7 @@ class ExecutionConfig:
     lift_heights: dict[str, float] = field(
         default_factory=lambda: {"stretch": 0.025, "cross": 0.09, "insert": 0.09}
     )
-    reach_guard: bool = True
+    reach_guard: bool = False
     reach_taut: float = 0.95
 
 

@@ -246,3 +246,14 @@ def test_unavailable_policy_is_one_line_and_skipped(tmp_path, capsys):
     assert "nosuch" in info["runs"][0]["skipped_policies"]
     assert info["seeds"] == [0, 1] and info["package"]["name"] == "cableroute"
     assert info["machine"]["cpu_count"] == os.cpu_count()
+
+
+def test_reach_guard_trials_have_their_own_ids_and_roundtrip():
+    plain = TrialSpec("paper-1", "rule", seed=3)
+    guarded = TrialSpec("paper-1", "rule", seed=3, reach_guard=True)
+    assert plain.id == "paper-1|rule|-|ground_truth|open|s3"
+    assert guarded.id == plain.id + "|guard"
+    assert TrialSpec.from_dict(guarded.to_dict()) == guarded
+    old = plain.to_dict()
+    del old["reach_guard"]  # records written before the field existed ran without the guard
+    assert TrialSpec.from_dict(old) == plain

@@ -109,10 +109,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--list", action="store_true", help="print the trial ids and exit")
     p.add_argument(
-        "--no-reach-guard",
+        "--reach-guard",
         action="store_true",
-        help="execute the policies' place points as given (the paper's protocol; default: the "
-        "executor pulls unreachable ones back, docs/primitives.md); trial ids end in |raw",
+        help="let the executor pull place points the cable cannot reach back (beyond the paper, "
+        "docs/primitives.md; default: executed as given); trial ids end in |guard",
     )
     p.add_argument(
         "--throughput",
@@ -201,16 +201,16 @@ def run(args: argparse.Namespace) -> int:
         n_random=args.count,
         fixtures=tuple(args.fixtures),
     )
-    config["reach_guard"] = not args.no_reach_guard
-    if args.no_reach_guard:
-        specs = [dataclasses.replace(s, reach_guard=False) for s in specs]
+    config["reach_guard"] = bool(args.reach_guard)
+    if args.reach_guard:
+        specs = [dataclasses.replace(s, reach_guard=True) for s in specs]
     if args.list:
         for s in specs:
             print(s.id)
         print(f"{len(specs)} trials", file=sys.stderr)
         return 0
-    # keep runs without the guard apart: the tables group trials by policy, perception and loop
-    out = args.out or default_out(suite + ("-raw" if args.no_reach_guard else ""))
+    # keep runs with the guard apart: the tables group trials by policy, perception and loop
+    out = args.out or default_out(suite + ("-guard" if args.reach_guard else ""))
     print(f"evaluation {suite}: {len(specs)} trials -> {out}", file=sys.stderr)
     summary = run_evaluation(
         specs,

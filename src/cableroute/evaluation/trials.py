@@ -54,9 +54,9 @@ class TrialSpec:
         closed_loop: re-plan after every step (False: the paper's open-loop protocol).
         seed: trial seed (scenario jitter and sensor noise).
         fixtures: generated scenarios only: inclusive range of the number of fixtures.
-        reach_guard: the executor's reach guard (``ExecutionConfig.reach_guard``); False: the
-            policy's place points are executed as given (the paper's protocol), and the id
-            ends in ``|raw``.
+        reach_guard: the executor's reach guard (``ExecutionConfig.reach_guard``, off by
+            default: the policy's place points are executed as given, the paper's protocol);
+            when on, the id ends in ``|guard``.
     """
 
     scenario: str
@@ -66,7 +66,7 @@ class TrialSpec:
     closed_loop: bool = False
     seed: int = 0
     fixtures: tuple[int, int] = DEFAULT_RANDOM_FIXTURES
-    reach_guard: bool = True
+    reach_guard: bool = False
 
     def __post_init__(self) -> None:
         if self.perception not in PERCEPTION_MODES:
@@ -85,9 +85,9 @@ class TrialSpec:
         scen = self.scenario
         if self.generated and tuple(self.fixtures) != DEFAULT_RANDOM_FIXTURES:
             scen = f"{scen}[{self.fixtures[0]}-{self.fixtures[1]}]"
-        raw = "" if self.reach_guard else "|raw"
+        guard = "|guard" if self.reach_guard else ""
         return (
-            f"{scen}|{self.policy}|{self.cable or '-'}|{self.perception}|{loop}|s{self.seed}{raw}"
+            f"{scen}|{self.policy}|{self.cable or '-'}|{self.perception}|{loop}|s{self.seed}{guard}"
         )
 
     @property
@@ -117,7 +117,7 @@ class TrialSpec:
             closed_loop=bool(d.get("closed_loop", False)),
             seed=int(d.get("seed", 0)),
             fixtures=tuple(int(v) for v in d.get("fixtures", DEFAULT_RANDOM_FIXTURES)),  # type: ignore[arg-type]
-            reach_guard=bool(d.get("reach_guard", True)),
+            reach_guard=bool(d.get("reach_guard", False)),
         )
 
 
