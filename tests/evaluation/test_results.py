@@ -257,3 +257,6 @@ def test_reach_guard_trials_have_their_own_ids_and_roundtrip():
     old = plain.to_dict()
     del old["reach_guard"]  # records written before the field existed ran without the guard
     assert TrialSpec.from_dict(old) == plain
+    both = TrialSpec("paper-1", "rule", seed=3, reach_guard=True, compliant=True)
+    assert both.id == plain.id + "|guard|compliant"
+    assert TrialSpec.from_dict(both.to_dict()) == both

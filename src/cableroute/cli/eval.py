@@ -115,6 +115,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "docs/primitives.md; default: executed as given); trial ids end in |guard",
     )
     p.add_argument(
+        "--compliant",
+        action="store_true",
+        help="robots stop pulling at 70%% of the over-stretching limits (force feedback, beyond "
+        "the paper); trial ids end in |compliant",
+    )
+    p.add_argument(
         "--throughput",
         action="store_true",
         help="measure episodes/min on a small fixed set (paper-1..4, rule) with 1 and 2 workers",
@@ -202,15 +208,22 @@ def run(args: argparse.Namespace) -> int:
         fixtures=tuple(args.fixtures),
     )
     config["reach_guard"] = bool(args.reach_guard)
-    if args.reach_guard:
-        specs = [dataclasses.replace(s, reach_guard=True) for s in specs]
+    config["compliant"] = bool(args.compliant)
+    if args.reach_guard or args.compliant:
+        specs = [
+            dataclasses.replace(
+                s, reach_guard=bool(args.reach_guard), compliant=bool(args.compliant)
+            )
+            for s in specs
+        ]
     if args.list:
         for s in specs:
             print(s.id)
         print(f"{len(specs)} trials", file=sys.stderr)
         return 0
     # keep runs with the guard apart: the tables group trials by policy, perception and loop
-    out = args.out or default_out(suite + ("-guard" if args.reach_guard else ""))
+    variant = ("-guard" if args.reach_guard else "") + ("-compliant" if args.compliant else "")
+    out = args.out or default_out(suite + variant)
     print(f"evaluation {suite}: {len(specs)} trials -> {out}", file=sys.stderr)
     summary = run_evaluation(
         specs,

@@ -64,7 +64,9 @@ def run_trial_episode(
         spec.policy,
         seed=spec.seed,
         perception=spec.perception,
-        config=ExecutionConfig(closed_loop=spec.closed_loop, reach_guard=spec.reach_guard),
+        config=ExecutionConfig(
+            closed_loop=spec.closed_loop, reach_guard=spec.reach_guard, compliant=spec.compliant
+        ),
         video=video,
     )
 

@@ -297,14 +297,16 @@ def new_info(
     n_trials: int,
 ) -> dict[str, Any]:
     """The content of a fresh ``eval_info.json`` (with the execution settings every trial used:
-    open/closed loop comes from each trial's spec, the rest are the ``ExecutionConfig`` defaults)."""
+    loop, reach guard and compliance come from each trial's spec, the rest are the
+    ``ExecutionConfig`` defaults)."""
     from dataclasses import asdict
 
     from cableroute.execution import ExecutionConfig
     from cableroute.sim.monitors import SUSTAIN_TIME
 
     execution = asdict(ExecutionConfig())
-    execution.pop("closed_loop")
+    for per_trial in ("closed_loop", "reach_guard", "compliant"):
+        execution.pop(per_trial)
     execution["sustain_time"] = SUSTAIN_TIME
     return {
         "format_version": EVAL_INFO_FORMAT_VERSION,

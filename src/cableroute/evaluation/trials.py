@@ -57,6 +57,9 @@ class TrialSpec:
         reach_guard: the executor's reach guard (``ExecutionConfig.reach_guard``, off by
             default: the policy's place points are executed as given, the paper's protocol);
             when on, the id ends in ``|guard``.
+        compliant: the robots stop pulling at 70 % of the over-stretching limits
+            (``ExecutionConfig.compliant``, beyond the paper); when on, the id ends in
+            ``|compliant``.
     """
 
     scenario: str
@@ -67,6 +70,7 @@ class TrialSpec:
     seed: int = 0
     fixtures: tuple[int, int] = DEFAULT_RANDOM_FIXTURES
     reach_guard: bool = False
+    compliant: bool = False
 
     def __post_init__(self) -> None:
         if self.perception not in PERCEPTION_MODES:
@@ -85,9 +89,9 @@ class TrialSpec:
         scen = self.scenario
         if self.generated and tuple(self.fixtures) != DEFAULT_RANDOM_FIXTURES:
             scen = f"{scen}[{self.fixtures[0]}-{self.fixtures[1]}]"
-        guard = "|guard" if self.reach_guard else ""
+        extra = ("|guard" if self.reach_guard else "") + ("|compliant" if self.compliant else "")
         return (
-            f"{scen}|{self.policy}|{self.cable or '-'}|{self.perception}|{loop}|s{self.seed}{guard}"
+            f"{scen}|{self.policy}|{self.cable or '-'}|{self.perception}|{loop}|s{self.seed}{extra}"
         )
 
     @property
@@ -118,6 +122,7 @@ class TrialSpec:
             seed=int(d.get("seed", 0)),
             fixtures=tuple(int(v) for v in d.get("fixtures", DEFAULT_RANDOM_FIXTURES)),  # type: ignore[arg-type]
             reach_guard=bool(d.get("reach_guard", False)),
+            compliant=bool(d.get("compliant", False)),
         )
 
 
