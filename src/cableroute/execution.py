@@ -32,6 +32,7 @@ from cableroute.primitives.base import (
     Policy,
     PrimitiveAction,
     PrimitiveInput,
+    channel_posts,
     nearest_node,
     step_primitives,
 )
@@ -285,7 +286,7 @@ class Executor:
             np.asarray(action.place_xy),
             anchor_node=anchor,
             target_xy=inp.target_xy if action.kind == "cross" else None,
-            ignore=self._channel_posts(inp) if action.kind == "insert" else (),
+            ignore=channel_posts(inp) if action.kind == "insert" else (),
             lift=float(self.config.lift_heights.get(action.kind, 0.0)),
             taut=self.config.reach_taut,
         )
@@ -299,16 +300,6 @@ class Executor:
             },
         }
         return replace(action, place_xy=(float(check.place[0]), float(check.place[1])), info=info)
-
-    @staticmethod
-    def _channel_posts(inp: PrimitiveInput) -> tuple[int, ...]:
-        """Indices of the posts of the step's channel."""
-        me = inp.target_point
-        return tuple(
-            i
-            for i, q in enumerate(inp.fixture_points)
-            if q.kind == "channel" and q.fixture == me.fixture
-        )
 
     def _execute_action(self, action: PrimitiveAction) -> GraspResult:
         robot = self.robots[action.robot]

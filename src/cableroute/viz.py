@@ -89,26 +89,7 @@ def draw_state(
             )
     y = int(18 * scale) + 4
     for line in lines:
-        cv2.putText(
-            img,
-            line,
-            (8, y),
-            cv2.FONT_HERSHEY_SIMPLEX,
-            0.45 * scale + 0.1,
-            (255, 255, 255),
-            thick + 2,
-            cv2.LINE_AA,
-        )
-        cv2.putText(
-            img,
-            line,
-            (8, y),
-            cv2.FONT_HERSHEY_SIMPLEX,
-            0.45 * scale + 0.1,
-            TEXT,
-            thick,
-            cv2.LINE_AA,
-        )
+        outlined_text(img, line, (8, y), 0.45 * scale + 0.1, thick)
         y += int(18 * scale) + 4
     return img
 
@@ -127,3 +108,16 @@ def depth_to_rgb(
     ].copy()
     img[~finite] = 0
     return img
+
+
+def outlined_text(
+    img: np.ndarray,
+    text: str,
+    org: tuple[int, int],
+    font_scale: float,
+    thickness: int = 1,
+    colour: tuple[int, int, int] = TEXT,
+) -> None:
+    """Draw ``text`` in ``colour`` with a white outline (readable on any background), in place."""
+    for c, t in (((255, 255, 255), thickness + 2), (colour, thickness)):
+        cv2.putText(img, text, org, cv2.FONT_HERSHEY_SIMPLEX, font_scale, c, t, cv2.LINE_AA)

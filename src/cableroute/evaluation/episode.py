@@ -161,32 +161,13 @@ def run_episode(
 
 def _step_overlay(record: EpisodeRecord):
     """Frame overlay: the step being executed."""
-    import cv2
+    from cableroute.viz import outlined_text
 
     def draw(frame):
         n = len(record.steps)
         line = record.plan[n] if n < len(record.plan) else (record.plan[-1] if record.plan else "")
         img = np.ascontiguousarray(frame)
-        cv2.putText(
-            img,
-            f"{record.policy}: {line}",
-            (8, 22),
-            cv2.FONT_HERSHEY_SIMPLEX,
-            0.55,
-            (255, 255, 255),
-            3,
-            cv2.LINE_AA,
-        )
-        cv2.putText(
-            img,
-            f"{record.policy}: {line}",
-            (8, 22),
-            cv2.FONT_HERSHEY_SIMPLEX,
-            0.55,
-            (20, 20, 20),
-            1,
-            cv2.LINE_AA,
-        )
+        outlined_text(img, f"{record.policy}: {line}", (8, 22), 0.55)
         return img
 
     return draw

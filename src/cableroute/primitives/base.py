@@ -181,6 +181,18 @@ class PrimitiveInput:
         return self.fixture_points[self.step.fixture_index]
 
 
+def channel_posts(inp: PrimitiveInput) -> tuple[int, ...]:
+    """Indices of the posts of the step's channel, in spatial-state order (empty for a single)."""
+    me = inp.target_point
+    if me.kind != "channel":
+        return ()
+    return tuple(
+        i
+        for i, q in enumerate(inp.fixture_points)
+        if q.kind == "channel" and q.fixture == me.fixture
+    )
+
+
 @dataclass(frozen=True)
 class PrimitiveAction:
     """One pick-move-place command for one robot.

@@ -38,6 +38,7 @@ from cableroute.primitives.base import (
     PrimitiveInput,
     PrimitiveKind,
     cable_direction_at,
+    channel_posts,
     left_normal,
     nearest_node,
     pick_yaw_at,
@@ -137,8 +138,5 @@ class RulePolicy:
     @staticmethod
     def _sibling(inp: PrimitiveInput) -> int | None:
         """Index of the other post of the target's channel, if any."""
-        me = inp.target_point
-        for i, q in enumerate(inp.fixture_points):
-            if i != inp.step.fixture_index and q.kind == "channel" and q.fixture == me.fixture:
-                return i
-        return None
+        others = [i for i in channel_posts(inp) if i != inp.step.fixture_index]
+        return others[0] if others else None

@@ -69,7 +69,7 @@ from cableroute.errors import CableRouteError
 from cableroute.execution import ExecutionConfig, Limits, overload
 from cableroute.geometry import polyline_lengths
 from cableroute.planning import Step, plan_route
-from cableroute.primitives.base import PrimitiveInput, nearest_node, pick_yaw_at
+from cableroute.primitives.base import PrimitiveInput, channel_posts, nearest_node, pick_yaw_at
 from cableroute.primitives.learned.dataset import (
     demo_filename,
     done_seeds,
@@ -247,15 +247,8 @@ def channel_axis(inp: PrimitiveInput) -> tuple[NDArray[np.float64], NDArray[np.f
     for the first one), so ``centre - a * axis`` lies before the channel and ``centre + b * axis``
     beyond it. None when the target is a single post.
     """
-    me = inp.target_point
     k = inp.step.fixture_index
-    if me.kind != "channel":
-        return None
-    others = [
-        i
-        for i, q in enumerate(inp.fixture_points)
-        if i != k and q.kind == "channel" and q.fixture == me.fixture
-    ]
+    others = [i for i in channel_posts(inp) if i != k]
     if not others:
         return None
     p, q = inp.fixtures[k], inp.fixtures[others[0]]
@@ -403,30 +396,11 @@ def annotate_seed(seed: int, config: AnnotatorConfig | None = None) -> list[dict
         fresh, fresh_signs, fresh_steps = world.save_state(), signs, steps
         rule = RulePolicy()
         step0 = steps[0]
-        a = rule.act(
-            PrimitiveInput(
-                world.cable_nodes(cfg.n_nodes),
-                fixtures,
-                world.fixture_points,
-                step0,
-                cable_radius=sc.cable.radius,
-            ),
-            "stretch",
-        )
+        a = rule.act(_inp(world, step0, cfg, None), "stretch")
         g = robots[0].pick(*a.pick_xy, a.pick_yaw, LIFT["stretch"])
         if g.success:
             robots[0].place(*a.place_xy)
-            b = rule.act(
-                PrimitiveInput(
-                    world.cable_nodes(cfg.n_nodes),
-                    fixtures,
-                    world.fixture_points,
-                    step0,
-                    holder_xy=a.place_xy,
-                    cable_radius=sc.cable.radius,
-                ),
-                step0.primitive,
-            )
+            b = rule.act(_inp(world, step0, cfg, a.place_xy), step0.primitive)
             if robots[1].pick(*b.pick_xy, b.pick_yaw, LIFT[step0.primitive]).success:
                 robots[1].place(*b.place_xy)
         for r in (robots[1], robots[0]):
