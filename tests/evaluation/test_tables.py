@@ -282,3 +282,11 @@ def test_cable_override_keeps_the_scenarios_vertices():
     assert usb.fixtures == base.fixtures and usb.name == base.name
     gen = resolve_scenario(TrialSpec("gen:11", "rule"))
     assert 2 <= len(gen.fixtures) <= 6 and gen.name == "gen-11"
+
+
+def test_zero_trials_is_refused_not_replaced_by_the_default():
+    from cableroute.errors import CableRouteError
+
+    for suite in ("table1", "table2", "random"):
+        with pytest.raises(CableRouteError, match="--trials must be >= 1"):
+            build_suite(suite, trials=0)

@@ -246,7 +246,7 @@ def build_suite(
             cables=cables or (None,),
             perception=perception or ("ground_truth",),
             loops=loops,
-            trials=trials or DEFAULT_TRIALS,
+            trials=DEFAULT_TRIALS if trials is None else trials,
             seed=seed,
         )
     if suite == "table2":
@@ -256,7 +256,7 @@ def build_suite(
             cables=cables or tuple(PRESETS),
             perception=perception or ("estimated",),
             loops=loops,
-            trials=trials or DEFAULT_TRIALS,
+            trials=DEFAULT_TRIALS if trials is None else trials,
             seed=seed,
         )
     if suite == "random":
@@ -266,7 +266,7 @@ def build_suite(
         if not 1 <= lo <= hi:
             raise CableRouteError(f"--fixtures must be LO-HI with 1 <= LO <= HI, got {lo}-{hi}")
         out: list[TrialSpec] = []
-        reps = trials or 1
+        reps = 1 if trials is None else trials
         for i in range(n_random):
             for spec in grid(
                 [generated_name(seed + i)],
@@ -291,7 +291,7 @@ def build_suite(
             cables=cables or (None,),
             perception=perception or ("ground_truth",),
             loops=loops,
-            trials=trials or DEFAULT_TRIALS,
+            trials=DEFAULT_TRIALS if trials is None else trials,
             seed=seed,
         )
     raise CableRouteError(f"unknown suite {suite!r}; choose one of {', '.join(SUITES)}")
