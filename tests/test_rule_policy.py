@@ -19,6 +19,7 @@ from cableroute.primitives import (
     pick_yaw_at,
     step_primitives,
 )
+from cableroute.primitives.base import GRIPPER_CLEARANCE, clear_pick_node, keep_clear
 from cableroute.scenario import FixturePoint, FixtureSpec
 from cableroute.spatial import spatial_state
 
@@ -134,18 +135,63 @@ def test_hypothetical_cables_agree_with_target_on_curvy_cables(seed: int) -> Non
     assert spatial_state(hyp_both, inp.fixtures).as_tuple() == (-side,)
 
 
-def test_insert_places_at_channel_centre() -> None:
+def _channel_input(nodes: np.ndarray, centre: tuple[float, float], yaw: float = 0.0):
+    """Input for inserting the straight cable ``nodes`` into a channel at ``centre``."""
+    chan = FixtureSpec("C", "channel", centre, (1, -1), yaw=yaw, gap=0.02, post_radius=0.01)
+    points = chan.points()
+    current = spatial_state(nodes, np.array([p.position for p in points])).as_tuple()
+    goal = [1, -1] if current != (1, -1) else [-1, 1]
+    return make_input(nodes, points, goal)
+
+
+def test_side_offset_insert_places_at_channel_centre() -> None:
     nodes = straight(y=-0.06)  # both posts left of the cable: (+1, +1)
     x = float(nodes[20, 0])
-    chan = FixtureSpec("C", "channel", (x, 0.0), (1, -1), yaw=0.0, gap=0.02, post_radius=0.01)
-    points = chan.points()
-    inp = make_input(nodes, points, [1, -1])
+    inp = _channel_input(nodes, (x, 0.0))
     assert inp.step.primitive == "insert" and inp.step.fixture == "C.right"
-    act = RulePolicy().act(inp, "insert")
+    act = RulePolicy(along_axis=False).act(inp, "insert")
     assert act.pick_node == 25 and act.robot == 1
     np.testing.assert_allclose(act.place_xy, [x, 0.0], atol=1e-12)
     hyp = through(nodes[:15], np.asarray(act.place_xy))
     assert spatial_state(hyp, inp.fixtures).as_tuple() == (1, -1)
+
+
+@pytest.mark.parametrize("yaw", [0.0, np.pi / 3, -np.pi / 6])
+def test_axis_stretch_and_insert_lay_the_cable_through_the_channel(yaw: float) -> None:
+    nodes = straight(y=-0.06)
+    x = float(nodes[22, 0])
+    inp = _channel_input(nodes, (x, 0.0), yaw)
+    centre = inp.fixtures.mean(axis=0)
+    rule = RulePolicy()
+    stretch, insert = rule.act(inp, "stretch"), rule.act(inp, "insert")
+    axis = np.asarray(stretch.info["axis"])
+    held, put = np.asarray(stretch.place_xy), np.asarray(insert.place_xy)
+    # both points on the axis: the held point before the centre, the insert's beyond it
+    off = held - centre
+    assert abs(float(axis[0] * off[1] - axis[1] * off[0])) < 1e-9
+    assert float(np.dot(held - centre, axis)) <= -0.02 + 1e-9
+    np.testing.assert_allclose(put, centre + rule.beyond * axis, atol=1e-12)
+    # the held span to node 1 stays within the taut bound
+    s = polyline_lengths(nodes[:, :2])
+    reach = rule.taut * (s[stretch.pick_node] - s[1])
+    assert np.linalg.norm(held - nodes[1, :2]) <= reach + 1e-9
+    hyp = through(nodes[: stretch.pick_node], held, put, direction=axis)
+    signs = spatial_state(hyp, inp.fixtures).as_tuple()
+    assert signs[inp.step.fixture_index] == inp.step.target_sign and signs[0] == -signs[1]
+
+
+@pytest.mark.parametrize("closest, on_axis", [(9, True), (4, False)])
+def test_axis_stretch_near_the_clamp_stays_taut(closest: int, on_axis: bool) -> None:
+    """Near the clamp the held point may not reach the axis 8 cm before the channel: a nearer
+    pick is tried, then the side-offset stretch; the span to node 1 is never stretched."""
+    nodes = straight(y=-0.06)
+    inp = _channel_input(nodes, (float(nodes[closest, 0]), 0.0), np.pi / 6)
+    act = RulePolicy().act(inp, "stretch")
+    s = polyline_lengths(nodes[:, :2])
+    held = np.asarray(act.place_xy)
+    assert np.linalg.norm(held - nodes[1, :2]) <= 0.9 * (s[act.pick_node] - s[1]) + 1e-9
+    assert bool(act.info.get("along_axis")) == on_axis
+    assert ("side" in act.info) == (not on_axis)
 
 
 def test_pick_nodes_are_clamped_to_the_chain() -> None:
@@ -222,3 +268,54 @@ def test_input_and_action_validation() -> None:
         PrimitiveAction(**ok, hold_after=False, info={"x": object()})
     with pytest.raises(PrimitiveError, match="non-finite"):
         PrimitiveAction(**{**ok, "place_xy": (np.nan, 0.0)}, hold_after=False)
+
+
+def test_keep_clear_pushes_places_out_of_post_discs() -> None:
+    posts = np.array([[0.0, 0.0], [0.05, 0.0]])
+    pt, moved = keep_clear([0.01, 0.0], posts)
+    assert moved and np.all(np.linalg.norm(posts - pt, axis=1) >= GRIPPER_CLEARANCE - 1e-9)
+    pt, moved = keep_clear([0.2, 0.2], posts)
+    assert not moved and np.allclose(pt, [0.2, 0.2])
+    pt, moved = keep_clear([0.025, 0.0], posts, ignore=(0, 1))  # a channel's centre
+    assert not moved
+
+
+def test_rule_stretch_does_not_hold_the_cable_against_an_earlier_post() -> None:
+    nodes = straight()
+    target = post(float(nodes[20, 0]), 0.03, "F")
+    alone = make_input(nodes, [target], [-1])
+    held = np.asarray(RulePolicy().act(alone, "stretch").place_xy)
+    # an earlier post 1 cm from where the stretch would hold the cable
+    points = [post(float(held[0]), float(held[1]) - 0.01, "E"), target]
+    fixtures = np.array([p.position for p in points])
+    now = spatial_state(nodes, fixtures).signs
+    step = plan_route(now, [int(now[0]), -1], points).steps[0]  # E stays, F flips
+    inp = PrimitiveInput(nodes, fixtures, tuple(points), step)
+    act = RulePolicy().act(inp, "stretch")
+    assert act.info.get("kept_clear")
+    assert np.linalg.norm(np.asarray(act.place_xy) - fixtures[0]) >= GRIPPER_CLEARANCE - 1e-9
+
+
+def test_clear_pick_node_avoids_nodes_touching_a_post() -> None:
+    nodes = straight()
+    posts = np.array([[nodes[20, 0], 0.015]])  # touches nodes ~18-22
+    k = clear_pick_node(nodes, posts, 20)
+    assert np.linalg.norm(nodes[k, :2] - posts[0]) >= GRIPPER_CLEARANCE
+    assert abs(k - 20) <= 3
+    assert clear_pick_node(nodes, posts, 20, lo=20, hi=20) == 20  # nothing clear: unchanged
+    assert clear_pick_node(nodes, posts, 30) == 30
+
+
+def test_rule_cross_does_not_pick_where_the_cable_touches_a_post() -> None:
+    nodes = straight()
+    target = post(float(nodes[20, 0]), 0.03, "F")
+    # an unrelated post touching the cable at node 25, the rule's pick (j + c)
+    points = [target, post(float(nodes[25, 0]), -0.015, "G")]
+    fixtures = np.array([p.position for p in points])
+    now = spatial_state(nodes, fixtures).signs
+    inp = PrimitiveInput(
+        nodes, fixtures, tuple(points), plan_route(now, [-1, int(now[1])], points).steps[0]
+    )
+    act = RulePolicy().act(inp, "cross")
+    assert act.info["pick_moved_off_post"] == 25
+    assert np.linalg.norm(np.asarray(act.pick_xy) - fixtures[1]) >= GRIPPER_CLEARANCE

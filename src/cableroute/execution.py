@@ -133,7 +133,7 @@ class ExecutionConfig:
     compliant: bool = False
     compliance: float = 0.7
     lift_heights: dict[str, float] = field(
-        default_factory=lambda: {"stretch": 0.025, "cross": 0.09, "insert": 0.09}
+        default_factory=lambda: {"stretch": 0.025, "cross": 0.07, "insert": 0.07}
     )
     reach_guard: bool = False
     reach_taut: float = 0.95

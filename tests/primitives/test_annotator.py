@@ -9,13 +9,12 @@ import pytest
 
 from cableroute.errors import PrimitiveError
 from cableroute.planning import plan_route
-from cableroute.primitives.base import PrimitiveInput
+from cableroute.primitives.base import PrimitiveInput, channel_axis
 from cableroute.primitives.learned.annotator import (
     AnnotatorConfig,
     _candidates,
     _slack,
     annotate_seed,
-    channel_axis,
     generate_dataset,
     replay_demo,
 )

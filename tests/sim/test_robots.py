@@ -4,6 +4,7 @@ import numpy as np
 
 from cableroute.scenario import FixtureSpec
 from cableroute.sim import CableWorld, make_robots
+from cableroute.sim.robots import detour_waypoints
 from cableroute.spatial import spatial_state
 from tests.conftest import straight_scenario
 
@@ -105,3 +106,24 @@ def test_grasp_snapshot_and_restore_replay_identically(one_post_scenario):
     assert r0.holding and r0.held_vertices == tuple(snap["held"])
     r0.place(0.15, 0.1)
     np.testing.assert_allclose(w.cable_vertices(), first, atol=1e-9)
+
+
+def test_detour_waypoints_go_round_posts_on_the_move():
+    posts = np.array([[0.1, 0.005], [0.3, 0.5], [0.0, 0.0]])
+    way = detour_waypoints(np.array([0.0, 0.0]), np.array([0.2, 0.0]), posts, 0.035)
+    # the post at the start is left alone, the far one is not on the way, the middle one is
+    assert len(way) == 1
+    np.testing.assert_allclose(way[0], [0.1, 0.005 - 0.04])
+    # both legs of the detour clear the post
+    for a, b in ((np.array([0.0, 0.0]), way[0]), (way[0], np.array([0.2, 0.0]))):
+        t = np.clip((posts[0] - a) @ (b - a) / ((b - a) @ (b - a)), 0, 1)
+        assert np.linalg.norm(a + t * (b - a) - posts[0]) > 0.03
+    assert detour_waypoints(np.zeros(2), np.array([0.2, 0.0]), posts[1:2], 0.035) == []
+
+
+def test_low_carry_detours_but_high_carry_goes_over(one_post_scenario):
+    world = CableWorld(one_post_scenario)
+    robot = make_robots(world)[0]
+    start, goal = np.array([-0.05, 0.03]), np.array([0.05, 0.03])  # through the post at (0, 0.03)
+    assert len(robot._detour(start, goal, 0.025)) == 1
+    assert robot._detour(start, goal, 0.07) == []

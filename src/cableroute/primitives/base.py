@@ -19,6 +19,7 @@ All coordinates are in the table frame (x right, y away, z up), metres and radia
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal, Protocol, runtime_checkable
@@ -191,6 +192,124 @@ def channel_posts(inp: PrimitiveInput) -> tuple[int, ...]:
         for i, q in enumerate(inp.fixture_points)
         if q.kind == "channel" and q.fixture == me.fixture
     )
+
+
+def channel_axis(inp: PrimitiveInput) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
+    """(centre, unit axis) of the target's channel, the axis pointing along the route.
+
+    The route comes from the previous fixture point in spatial-state order (the fixed end's side
+    for the first one), so ``centre - a * axis`` lies before the channel and ``centre + b * axis``
+    beyond it. None when the target is a single post.
+    """
+    k = inp.step.fixture_index
+    others = [i for i in channel_posts(inp) if i != k]
+    if not others:
+        return None
+    p, q = inp.fixtures[k], inp.fixtures[others[0]]
+    centre = 0.5 * (p + q)
+    across = (q - p) / max(float(np.linalg.norm(q - p)), 1e-9)
+    axis = np.array([-across[1], across[0]])
+    first = min(k, others[0])
+    before = inp.fixtures[first - 1] if first > 0 else inp.nodes[0, :2]
+    if float(np.dot(axis, centre - before)) < 0.0:
+        axis = -axis
+    return centre, axis
+
+
+GRIPPER_CLEARANCE = 0.03
+"""m: a place point keeps this far from every post centre it does not go between (post radius
+1 cm + cable radius + a closed finger + margin). Measured 2026-12-13 on generated scenarios: a
+stretch held 1-2 cm from an earlier post pinched the cable against it, 12-16 N at 1-5 % strain
+(failure mode A), in 9 of 20 rule failures."""
+
+
+def keep_clear(
+    place: ArrayLike,
+    fixtures: ArrayLike,
+    clearance: float = GRIPPER_CLEARANCE,
+    ignore: Sequence[int] = (),
+) -> tuple[NDArray[np.float64], bool]:
+    """The point nearest ``place`` outside every post's ``clearance`` disc (posts in ``ignore``
+    excepted: a channel the cable is laid into); returns (point, whether it moved).
+
+    Candidates are the radial projections onto each disc's rim and the rims' pairwise
+    intersections (a point squeezed between two posts leaves sideways).
+    """
+    pt = np.asarray(place, dtype=float).reshape(2)
+    fx = np.asarray(fixtures, dtype=float).reshape(-1, 2)
+    skip = set(ignore)
+    posts = fx[[i for i in range(fx.shape[0]) if i not in skip]]
+    r = clearance - 1e-9
+
+    def clear(q: NDArray[np.float64]) -> bool:
+        return posts.size == 0 or bool(np.all(np.linalg.norm(posts - q, axis=1) >= r))
+
+    if clear(pt):
+        return pt.copy(), False
+    cands = []
+    for c in posts:
+        off = pt - c
+        dist = float(np.linalg.norm(off))
+        cands.append(c + clearance * (off / dist if dist > 1e-9 else np.array([1.0, 0.0])))
+    for i in range(len(posts)):
+        for k in range(i + 1, len(posts)):
+            d = float(np.linalg.norm(posts[k] - posts[i]))
+            if 1e-9 < d < 2.0 * clearance:
+                mid = 0.5 * (posts[i] + posts[k])
+                ex = (posts[k] - posts[i]) / d
+                h = math.sqrt(clearance * clearance - 0.25 * d * d) + 1e-6
+                cands += [mid + h * np.array([-ex[1], ex[0]]), mid - h * np.array([-ex[1], ex[0]])]
+    ok = [q for q in cands if clear(q)]
+    if not ok:  # boxed in by posts: leave it to the physics rather than jump far
+        return pt.copy(), False
+    best = min(ok, key=lambda q: float(np.linalg.norm(q - pt)))
+    return best, True
+
+
+def clear_pick_node(
+    nodes: NDArray[np.floating],
+    fixtures: ArrayLike,
+    node: int,
+    lo: int = 1,
+    hi: int | None = None,
+    clearance: float = GRIPPER_CLEARANCE,
+) -> int:
+    """The node in ``lo..hi`` nearest ``node`` (in index) that lies ``clearance`` from every
+    post: open jaws that close on the cable where it touches a post close on the post as well
+    and pinch the cable against it. ``node`` itself when no node in range is clear."""
+    pts = np.asarray(nodes, dtype=float)[:, :2]
+    hi = pts.shape[0] - 1 if hi is None else hi
+    fx = np.asarray(fixtures, dtype=float).reshape(-1, 2)
+    if fx.size == 0 or lo > hi:
+        return node
+    gap = np.min(np.linalg.norm(pts[:, None, :] - fx[None, :, :], axis=2), axis=1)
+    for step in range(pts.shape[0]):
+        for k in (node - step, node + step) if step else (node,):
+            if lo <= k <= hi and gap[k] >= clearance:
+                return int(k)
+    return node
+
+
+def setback_within(
+    start: NDArray[np.float64],
+    direction: NDArray[np.float64],
+    wanted: float,
+    anchor: NDArray[np.float64],
+    reach: float,
+) -> float | None:
+    """The ``t >= 0`` nearest ``wanted`` with ``|start + t * direction - anchor| <= reach``, or
+    None when no such ``t`` exists: how far back along a channel axis a held point may go with
+    the span to the clamp taut, not stretched."""
+    rel = start - anchor
+    b = float(rel @ direction)
+    c = float(rel @ rel) - reach * reach
+    disc = b * b - c
+    if disc < 0.0:
+        return None
+    lo, hi = max(-b - math.sqrt(disc), 0.0), -b + math.sqrt(disc)
+    if hi < lo:
+        return None
+    return float(np.clip(wanted, lo, hi))
 
 
 @dataclass(frozen=True)

@@ -24,6 +24,20 @@ fixture's ``-n`` side, so the cable must be brought to the side ``u = -s * n`` o
   the cable length between node 1 and node ``k``. The clamp is the only anchor the rule knows: cable wrapped round earlier fixtures
   needs more length than the straight line, so this bound can still over-stretch (the paper's
   failure mode A for the rule-based policy).
+* Steps *into a channel* (``along_axis=True``, the default; ours as well): both points lie on
+  the channel's axis (:func:`~cableroute.primitives.base.channel_axis`, oriented along the
+  route). The stretch holds node ``k`` on the axis a distance ``a`` before the channel centre
+  (pulled in along the axis so the span to node 1 stays within ``taut``), the insert puts
+  node ``j + c`` down ``b`` beyond the centre: the cable is laid straight through the gap.
+  Measured 2026-12-13 on paper-4's channel at 60 degrees, the side-offset version held the
+  cable next to a post and pressed it on that post (10-13 N, failure mode A, 5 of 5 trials).
+* Every pick and place point is kept :data:`~cableroute.primitives.base.GRIPPER_CLEARANCE` from
+  the posts (the pick moves to the nearest node that clear, the place is pushed out radially;
+  an insert's own channel excepted): jaws that close on the cable where it touches a post, or
+  put it down next to one, pinch it against the post. Measured 2026-12-13 on the random
+  benchmark (rule, estimated, closed loop), such pinches (a post force of 12-17 N at 1-5 %
+  strain, the stretch robot touching the fixture routed one step earlier) were 24 of the 40
+  failures.
 """
 
 from __future__ import annotations
@@ -38,13 +52,20 @@ from cableroute.primitives.base import (
     PrimitiveInput,
     PrimitiveKind,
     cable_direction_at,
+    channel_axis,
     channel_posts,
+    clear_pick_node,
+    keep_clear,
     left_normal,
     nearest_node,
     pick_yaw_at,
     robot_for,
+    setback_within,
 )
 from cableroute.spatial import project_onto_cable
+
+MIN_SETBACK = 0.02
+"""m: a stretch into a channel holds the cable at least this far before the channel centre."""
 
 
 class RulePolicy:
@@ -54,11 +75,20 @@ class RulePolicy:
         c: node offset between the fixture's closest node and the pick node.
         d: distance from the fixture to the cross place point, m.
         taut: fraction of the available cable length a stretch may span (see module doc).
+        along_axis: lay the cable along the channel axis for steps into a channel.
+        beyond: with ``along_axis``, how far past the channel centre the insert puts the cable, m.
     """
 
     name = "rule"
 
-    def __init__(self, c: int = 5, d: float = 0.05, taut: float = 0.9) -> None:
+    def __init__(
+        self,
+        c: int = 5,
+        d: float = 0.05,
+        taut: float = 0.9,
+        along_axis: bool = True,
+        beyond: float = 0.02,
+    ) -> None:
         if int(c) != c or c < 1:
             raise ValueError(f"c must be a positive integer, got {c!r}")
         if not np.isfinite(d) or d <= 0.0:
@@ -68,9 +98,14 @@ class RulePolicy:
         self.c = int(c)
         self.d = float(d)
         self.taut = float(taut)
+        self.along_axis = bool(along_axis)
+        self.beyond = float(beyond)
 
     def __repr__(self) -> str:
-        return f"RulePolicy(c={self.c}, d={self.d}, taut={self.taut})"
+        return (
+            f"RulePolicy(c={self.c}, d={self.d}, taut={self.taut}, "
+            f"along_axis={self.along_axis}, beyond={self.beyond})"
+        )
 
     def desired_side(self, inp: PrimitiveInput) -> np.ndarray:
         """(2,) unit vector from the fixture to where the cable must run: ``-s * n_left``."""
@@ -82,19 +117,21 @@ class RulePolicy:
         """Pick and place for ``kind`` serving ``inp.step`` (see module docstring)."""
         if kind not in PRIMITIVE_KINDS:
             raise PrimitiveError(f"unknown primitive kind {kind!r}; use one of {PRIMITIVE_KINDS}")
+        info: dict = {"c": self.c, "d": self.d}
+        axis = channel_axis(inp) if self.along_axis and inp.step.primitive == "insert" else None
+        if axis is not None:
+            return self._along_axis(inp, kind, *axis, info)
+        return self._side_offset(inp, kind, info)
+
+    def _side_offset(self, inp: PrimitiveInput, kind: PrimitiveKind, info: dict) -> PrimitiveAction:
+        """The paper's rule: cross/insert place ``d`` to the desired side of the fixture."""
         nodes = inp.nodes
         last = nodes.shape[0] - 1
         p = inp.target_xy
         j = nearest_node(nodes, p)
         t = cable_direction_at(nodes, j)
         u = -float(inp.step.target_sign) * left_normal(t)
-        info: dict = {
-            "closest_node": j,
-            "c": self.c,
-            "d": self.d,
-            "side": [float(u[0]), float(u[1])],
-        }
-
+        info.update(closest_node=j, side=[float(u[0]), float(u[1])])
         if kind == "stretch":
             pick = int(np.clip(j - self.c, 1, last))
             s = polyline_lengths(nodes[:, :2])
@@ -109,7 +146,6 @@ class RulePolicy:
             if span > reach:
                 place = anchor + (place - anchor) * (reach / span)
             info.update(setback=a, lateral=e, taut_clamped=bool(span > reach))
-            hold = True
         else:
             pick = min(j + self.c, last)
             if inp.holder_xy is not None:
@@ -123,20 +159,82 @@ class RulePolicy:
                 if sibling is not None and float(np.dot(inp.fixtures[sibling] - p, u)) > 0.0:
                     place = 0.5 * (p + inp.fixtures[sibling])
                     info["channel_centre"] = True
-            hold = False
-        return PrimitiveAction(
-            kind=kind,
-            robot=robot_for(kind),
-            pick_xy=(float(nodes[pick, 0]), float(nodes[pick, 1])),
-            pick_yaw=pick_yaw_at(nodes, pick),
-            place_xy=(float(place[0]), float(place[1])),
-            pick_node=pick,
-            hold_after=hold,
-            info=info,
-        )
+        return _action(inp, kind, pick, place, info)
+
+    def _along_axis(
+        self,
+        inp: PrimitiveInput,
+        kind: PrimitiveKind,
+        centre: np.ndarray,
+        axis: np.ndarray,
+        info: dict,
+    ) -> PrimitiveAction:
+        """Stretch or insert for a step into a channel: both points on the channel axis."""
+        nodes = inp.nodes
+        last = nodes.shape[0] - 1
+        j = nearest_node(nodes, centre)
+        on_axis = {"closest_node": j, "along_axis": True, "axis": [float(axis[0]), float(axis[1])]}
+        if kind == "stretch":
+            s = polyline_lengths(nodes[:, :2])
+            place = None
+            # node j - c first; nearer the channel when the clamp is too close for that node to
+            # reach the axis with its span to node 1 taut
+            for pick in range(max(j - self.c, 1), max(j - 1, 2)):
+                a = max(float(s[j] - s[pick]), inp.node_spacing)
+                reach = self.taut * float(s[pick] - s[1])
+                back = setback_within(centre, -axis, a, nodes[1, :2], reach)
+                if back is not None and back >= MIN_SETBACK:
+                    place = centre - back * axis
+                    info.update(on_axis, setback=back, taut_clamped=bool(back < a - 1e-9))
+                    break
+            if place is None:  # no node reaches the axis: the side-offset stretch instead
+                return self._side_offset(inp, kind, info)
+        else:
+            pick = min(j + self.c, last)
+            if inp.holder_xy is not None:
+                held = nearest_node(nodes, inp.holder_xy)
+                if pick <= held:
+                    pick = min(held + 1, last)
+                    info["moved_past_holder"] = held
+            place = centre + self.beyond * axis
+            info.update(on_axis)
+        return _action(inp, kind, pick, place, info)
 
     @staticmethod
     def _sibling(inp: PrimitiveInput) -> int | None:
         """Index of the other post of the target's channel, if any."""
         others = [i for i in channel_posts(inp) if i != inp.step.fixture_index]
         return others[0] if others else None
+
+
+def _action(
+    inp: PrimitiveInput, kind: PrimitiveKind, pick: int, place: np.ndarray, info: dict
+) -> PrimitiveAction:
+    """The action picking node ``pick`` (or the nearest node clear of the posts,
+    :func:`~cableroute.primitives.base.clear_pick_node`), its place kept clear of the posts
+    (the channel an insert lays the cable into excepted;
+    :func:`~cableroute.primitives.base.keep_clear`)."""
+    nodes = inp.nodes
+    if kind == "stretch":
+        target = nearest_node(nodes, inp.target_xy)
+        chosen = clear_pick_node(nodes, inp.fixtures, pick, 1, max(target - 1, 1))
+    else:
+        held = nearest_node(nodes, inp.holder_xy) if inp.holder_xy is not None else 0
+        chosen = clear_pick_node(nodes, inp.fixtures, pick, held + 1)
+    if chosen != pick:
+        info["pick_moved_off_post"] = pick
+        pick = chosen
+    ignore = channel_posts(inp) if kind == "insert" else ()
+    place, moved = keep_clear(place, inp.fixtures, ignore=ignore)
+    if moved:
+        info["kept_clear"] = True
+    return PrimitiveAction(
+        kind=kind,
+        robot=robot_for(kind),
+        pick_xy=(float(nodes[pick, 0]), float(nodes[pick, 1])),
+        pick_yaw=pick_yaw_at(nodes, pick),
+        place_xy=(float(place[0]), float(place[1])),
+        pick_node=pick,
+        hold_after=kind == "stretch",
+        info=info,
+    )

@@ -35,6 +35,10 @@ class MotionLimits:
         stop_strain: protective stop: a motion holding the cable stops when the cable's edge
             strain exceeds this (a real arm's force limit; the cable or fixture would break).
         stop_force: protective stop on the contact force on one fixture, N.
+        post_margin: a carry passes over a post only with the jaws this far above its top, m;
+            lower carries (a stretch's) go round it (:func:`detour_waypoints`).
+        finger_radius: horizontal reach of the closed jaws round the grasp point, m (a detour
+            keeps post radius + this from the post's axis).
     """
 
     max_speed: float = 0.25
@@ -45,6 +49,8 @@ class MotionLimits:
     settle_time: float = 0.3
     stop_strain: float = 0.15
     stop_force: float = 15.0
+    post_margin: float = 0.01
+    finger_radius: float = 0.025
 
 
 def _quat_yaw(yaw: float) -> NDArray[np.float64]:
@@ -229,6 +235,7 @@ class SimRobot:
         path = []
         if abs(here[2] - lift) > 1e-3:
             path.append([here[0], here[1], lift])
+        path += [[wx, wy, lift] for wx, wy in self._detour(here[:2], np.array([x, y]), lift)]
         path += [[x, y, lift], [x, y, self.grasp_height]]
         self.safety_stopped = False
         self.move(np.array(path))
@@ -237,6 +244,20 @@ class SimRobot:
             here = self.position
             self._lower_unchecked(here[0], here[1])
         self._wait(self.limits.settle_time)
+
+    def _detour(
+        self, start: NDArray[np.float64], goal: NDArray[np.float64], height: float
+    ) -> list[NDArray[np.float64]]:
+        """Way-points that take a carry at ``height`` round the posts it would hit (those whose
+        top is less than ``limits.post_margin`` below the jaws)."""
+        sc = self.world.scenario
+        tops = np.array([f.post_height for f in sc.fixtures for _ in f.points()], dtype=float)
+        low = tops + self.limits.post_margin > height
+        if not np.any(low):
+            return []
+        posts = self.world.fixture_positions()[low]
+        clearance = sc.post_radii()[low] + self.limits.finger_radius
+        return detour_waypoints(start, goal, posts, clearance)
 
     def _lower_unchecked(self, x: float, y: float) -> None:
         held, self._held = self._held, []  # a plain descent: no protective stop while lowering
@@ -292,6 +313,41 @@ class SimRobot:
     def go_home(self) -> None:
         """Move (without releasing) to the home pose."""
         self.move([self.home])
+
+
+def detour_waypoints(
+    start: NDArray[np.floating],
+    goal: NDArray[np.floating],
+    posts: NDArray[np.floating],
+    clearance: NDArray[np.floating] | float,
+    margin: float = 0.005,
+) -> list[NDArray[np.float64]]:
+    """Way-points (x, y) that keep the straight move ``start -> goal`` ``clearance`` away from
+    each post it passes closer than that: one point beside each such post, on the side the
+    segment already passes, in order along the move. Posts around ``start`` or ``goal``
+    themselves are left alone (a detour cannot help there)."""
+    a = np.asarray(start, dtype=float).reshape(2)
+    b = np.asarray(goal, dtype=float).reshape(2)
+    pts = np.asarray(posts, dtype=float).reshape(-1, 2)
+    rad = np.broadcast_to(np.asarray(clearance, dtype=float), (pts.shape[0],))
+    seg = b - a
+    length2 = float(seg @ seg)
+    if length2 < 1e-12 or pts.size == 0:
+        return []
+    left = np.array([-seg[1], seg[0]]) / math.sqrt(length2)
+    out = []
+    for c, r in zip(pts, rad, strict=True):
+        if np.linalg.norm(a - c) < r or np.linalg.norm(b - c) < r:
+            continue
+        t = float(np.clip((c - a) @ seg / length2, 0.0, 1.0))
+        near = a + t * seg
+        off = near - c
+        dist = float(np.linalg.norm(off))
+        if dist >= r or t <= 0.0 or t >= 1.0:
+            continue
+        side = off / dist if dist > 1e-9 else left
+        out.append((t, c + (r + margin) * side))
+    return [w for _, w in sorted(out, key=lambda tw: tw[0])]
 
 
 def _yaw_matrix(yaw: float) -> NDArray[np.float64]:

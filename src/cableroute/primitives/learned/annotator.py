@@ -8,8 +8,9 @@ One annotator seed gives two demonstrations, as in the paper's stretch-then-cros
 
 1. trial scenario ``perturb(generate_scenario(seed, ...), seed)`` (even seeds: single posts only,
    so the first step is a *cross*; odd seeds: mostly channels, so it is an *insert*); with
-   probability ``advance_prob`` the rule policy first executes the plan's first step, so that
-   starts with cable already routed round a fixture are represented too;
+   probability ``advance_prob`` the rule policy first executes 1 to ``max_advance`` planned
+   steps (re-planning after each), so that starts with cable already routed round one or more
+   fixtures are represented too;
 2. **joint search**: ``n_stretch`` stretch candidates are tried from the state before the next
    planned step; after each one (robot 0 holding) ``n_route`` cross/insert candidates are tried
    from the state it left. A stretch is worth the best cross/insert it enables (a stretch exists
@@ -69,7 +70,13 @@ from cableroute.errors import CableRouteError
 from cableroute.execution import ExecutionConfig, Limits, overload
 from cableroute.geometry import polyline_lengths
 from cableroute.planning import Step, plan_route
-from cableroute.primitives.base import PrimitiveInput, channel_posts, nearest_node, pick_yaw_at
+from cableroute.primitives.base import (
+    PrimitiveInput,
+    channel_axis,
+    nearest_node,
+    pick_yaw_at,
+    setback_within,
+)
 from cableroute.primitives.learned.dataset import (
     demo_filename,
     done_seeds,
@@ -83,7 +90,9 @@ from cableroute.spatial import project_onto_cable, spatial_state
 LIFT = ExecutionConfig().lift_heights
 """Carrying height per primitive: the same as the executor's, so labels match execution."""
 
-ANNOTATOR_VERSION = 4
+ANNOTATOR_VERSION = 5
+"""5: carrying height 7 cm, the rule lays inserts along the channel axis, advances of up to
+3 steps, 2-6 fixtures per scenario. 4: joint stretch/route search, channel-axis candidates."""
 
 
 @dataclass(frozen=True)
@@ -95,7 +104,9 @@ class AnnotatorConfig:
         n_route: cross/insert candidates tried after each stretch candidate.
         n_fixtures: range of the number of fixtures of the generated scenarios.
         preset: cable preset.
-        advance_prob: probability that the rule policy first executes one planned step.
+        advance_prob: probability that the rule policy first executes some planned steps.
+        max_advance: most steps it executes then (uniform in 1..max_advance, fewer than the
+            plan has).
         n_nodes: cable nodes a policy sees.
         settle_time: settling after both grippers let go, s.
         limits: over-stretching thresholds.
@@ -103,9 +114,10 @@ class AnnotatorConfig:
 
     n_stretch: int = 4
     n_route: int = 3
-    n_fixtures: tuple[int, int] = (1, 5)
+    n_fixtures: tuple[int, int] = (2, 6)
     preset: str = "rope-red"
     advance_prob: float = 0.5
+    max_advance: int = 3
     n_nodes: int = 50
     settle_time: float = 0.5
     limits: Limits = field(default_factory=Limits)
@@ -240,28 +252,6 @@ Candidate = tuple[NDArray[np.float64], float, NDArray[np.float64]]
 """One tried action: pick (2,), pick yaw, place (2,)."""
 
 
-def channel_axis(inp: PrimitiveInput) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
-    """(centre, unit axis) of the target's channel, the axis pointing along the route.
-
-    The route comes from the previous fixture point in spatial-state order (the fixed end's side
-    for the first one), so ``centre - a * axis`` lies before the channel and ``centre + b * axis``
-    beyond it. None when the target is a single post.
-    """
-    k = inp.step.fixture_index
-    others = [i for i in channel_posts(inp) if i != k]
-    if not others:
-        return None
-    p, q = inp.fixtures[k], inp.fixtures[others[0]]
-    centre = 0.5 * (p + q)
-    across = (q - p) / max(float(np.linalg.norm(q - p)), 1e-9)
-    axis = np.array([-across[1], across[0]])
-    first = min(k, others[0])
-    before = inp.fixtures[first - 1] if first > 0 else inp.nodes[0, :2]
-    if float(np.dot(axis, centre - before)) < 0.0:
-        axis = -axis
-    return centre, axis
-
-
 def _axis_candidate(inp: PrimitiveInput, kind: str, rng: np.random.Generator) -> Candidate | None:
     """An action that lays the cable along the channel's axis (insert steps only).
 
@@ -284,32 +274,14 @@ def _axis_candidate(inp: PrimitiveInput, kind: str, rng: np.random.Generator) ->
         a = max(float(s[j] - s[pick]), inp.node_spacing) * float(rng.uniform(0.8, 1.1))
         start = centre + rng.normal(0.0, 0.004) * normal
         reach = float(rng.uniform(0.85, 1.0)) * float(s[pick] - s[1])
-        place = start - _setback_within(start, -axis, a, nodes[1, :2], reach) * axis
+        back = setback_within(start, -axis, a, nodes[1, :2], reach)
+        place = start - (0.0 if back is None else back) * axis
     else:
         pick = min(j + int(rng.integers(2, 9)), last)
         if inp.holder_xy is not None:
             pick = max(pick, min(nearest_node(nodes, inp.holder_xy) + 1, last))
         place = centre + float(rng.uniform(-0.01, 0.05)) * axis + rng.normal(0.0, 0.003) * normal
     return nodes[pick, :2].copy(), pick_yaw_at(nodes, pick), np.asarray(place, dtype=float)
-
-
-def _setback_within(
-    start: NDArray[np.float64],
-    direction: NDArray[np.float64],
-    wanted: float,
-    anchor: NDArray[np.float64],
-    reach: float,
-) -> float:
-    """Largest ``t <= wanted`` with ``|start + t * direction - anchor| <= reach`` (0 if none):
-    how far back along the axis the held point may go with the span to the clamp taut."""
-    rel = start - anchor
-    b = float(rel @ direction)
-    c = float(rel @ rel) - reach * reach
-    disc = b * b - c
-    if disc < 0.0:
-        return 0.0
-    hi = -b + math.sqrt(disc)
-    return float(np.clip(wanted, 0.0, max(hi, 0.0)))
 
 
 def _candidates(
@@ -394,24 +366,16 @@ def annotate_seed(seed: int, config: AnnotatorConfig | None = None) -> list[dict
         return []
     if len(steps) >= 2 and rng.random() < cfg.advance_prob:
         fresh, fresh_signs, fresh_steps = world.save_state(), signs, steps
-        rule = RulePolicy()
-        step0 = steps[0]
-        a = rule.act(_inp(world, step0, cfg, None), "stretch")
-        g = robots[0].pick(*a.pick_xy, a.pick_yaw, LIFT["stretch"])
-        if g.success:
-            robots[0].place(*a.place_xy)
-            b = rule.act(_inp(world, step0, cfg, a.place_xy), step0.primitive)
-            if robots[1].pick(*b.pick_xy, b.pick_yaw, LIFT[step0.primitive]).success:
-                robots[1].place(*b.place_xy)
-        for r in (robots[1], robots[0]):
-            if r.holding:
-                r.release_in_place()
-        world.run(cfg.settle_time)
-        signs, _ = _signs(world, cfg.n_nodes)
-        try:
-            steps = _plan(world, signs)
-        except CableRouteError:
-            steps = []
+        n_adv = int(rng.integers(1, min(len(steps) - 1, cfg.max_advance) + 1))
+        for _ in range(n_adv):
+            _rule_step(world, robots, steps[0], cfg)
+            signs, _ = _signs(world, cfg.n_nodes)
+            try:
+                steps = _plan(world, signs)
+            except CableRouteError:
+                steps = []
+            if not steps:
+                break
         if not steps:  # routed already (or unplannable): annotate the first step instead
             world.restore_state(fresh)
             signs, steps = fresh_signs, fresh_steps
@@ -431,6 +395,21 @@ def annotate_seed(seed: int, config: AnnotatorConfig | None = None) -> list[dict
         "step_json": json.dumps(asdict(step)),
     }
     return _joint_search(world, robots, step, cfg, rng, base)
+
+
+def _rule_step(world, robots, step: Step, cfg: AnnotatorConfig) -> None:
+    """Execute one planned step with the rule policy (to reach a later start state)."""
+    rule = RulePolicy()
+    a = rule.act(_inp(world, step, cfg, None), "stretch")
+    if robots[0].pick(*a.pick_xy, a.pick_yaw, LIFT["stretch"]).success:
+        robots[0].place(*a.place_xy)
+        b = rule.act(_inp(world, step, cfg, a.place_xy), step.primitive)
+        if robots[1].pick(*b.pick_xy, b.pick_yaw, LIFT[step.primitive]).success:
+            robots[1].place(*b.place_xy)
+    for r in (robots[1], robots[0]):
+        if r.holding:
+            r.release_in_place()
+    world.run(cfg.settle_time)
 
 
 def _inp(world, step: Step, cfg: AnnotatorConfig, holder) -> PrimitiveInput:

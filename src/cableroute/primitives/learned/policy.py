@@ -7,6 +7,9 @@ predicts a pick and a place point in the table frame, the pick is snapped to the
 node (``pick_node``, ``pick_yaw`` from :func:`~cableroute.primitives.base.pick_yaw_at`); for a
 cross/insert while robot 0 holds, a pick at or before the held node is moved one node past it
 (as the rule policy does: picking between the clamp and the holder cannot route the cable).
+Pick and place are kept clear of the posts as the rule's are
+(:func:`~cableroute.primitives.base.clear_pick_node`,
+:func:`~cableroute.primitives.base.keep_clear`; an insert's own channel excepted).
 
 The heatmap's pick is the argmax over the pick map's pixels on the cable (dilated by one pixel;
 ``pick_on_cable=False``: the whole map, as the paper): a grasp can only land on the cable.
@@ -36,6 +39,9 @@ from cableroute.primitives.base import (
     PrimitiveAction,
     PrimitiveInput,
     PrimitiveKind,
+    channel_posts,
+    clear_pick_node,
+    keep_clear,
     nearest_node,
     pick_yaw_at,
     robot_for,
@@ -133,6 +139,19 @@ class _LearnedPolicy:
                 j = min(held + 1, nodes.shape[0] - 1)
                 info["moved_past_holder"] = held
         j = max(j, 1)
+        lo = (
+            1
+            if kind == "stretch" or inp.holder_xy is None
+            else nearest_node(nodes, inp.holder_xy) + 1
+        )
+        clear = clear_pick_node(nodes, inp.fixtures, j, min(lo, j))
+        if clear != j:
+            info["pick_moved_off_post"] = j
+            j = clear
+        ignore = channel_posts(inp) if kind == "insert" else ()
+        place, kept_clear = keep_clear(place, inp.fixtures, ignore=ignore)
+        if kept_clear:
+            info["kept_clear"] = True
         far = bool(flat or dist > self.max_pick_distance)
         info.update(
             predicted_pick=[float(pick[0]), float(pick[1])],
