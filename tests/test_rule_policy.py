@@ -319,3 +319,29 @@ def test_rule_cross_does_not_pick_where_the_cable_touches_a_post() -> None:
     act = RulePolicy().act(inp, "cross")
     assert act.info["pick_moved_off_post"] == 25
     assert np.linalg.norm(np.asarray(act.pick_xy) - fixtures[1]) >= GRIPPER_CLEARANCE
+
+
+def test_wrap_aware_stretch_respects_the_path_round_an_earlier_post() -> None:
+    # the cable runs up round post E at the apex, then down to target F
+    corners = np.array([[0.0, 0.0], [0.15, 0.09], [0.3, 0.0], [0.8, 0.0]])
+    nodes = resample_polyline(corners, N)
+    nodes = np.column_stack([nodes, np.full(N, 0.006)])
+    e_post = np.array([0.15, 0.105])
+    j = int(np.argmin(np.abs(nodes[:, 0] - 0.33)))
+    points = [post(*e_post, "E"), post(float(nodes[j, 0]), -0.04, "F")]
+    fixtures = np.array([p.position for p in points])
+    now = spatial_state(nodes, fixtures).signs
+    inp = PrimitiveInput(
+        nodes, fixtures, tuple(points), plan_route(now, [int(now[0]), 1], points).steps[0]
+    )
+    s = polyline_lengths(nodes[:, :2])
+
+    def path(act: PrimitiveAction) -> float:
+        held = np.asarray(act.place_xy)
+        return float(np.linalg.norm(e_post - nodes[1, :2]) + np.linalg.norm(held - e_post))
+
+    wrapped = RulePolicy().act(inp, "stretch")
+    straight_only = RulePolicy(wrap_aware=False).act(inp, "stretch")
+    budget = 0.9 * (s[wrapped.pick_node] - s[1])
+    assert wrapped.info.get("wrap_clamped") and path(wrapped) <= budget + 1e-6
+    assert path(straight_only) > budget

@@ -115,8 +115,12 @@ class ExecutionConfig:
             simulator's through ``MotionLimits.stop_strain``).
         compliance: fraction of the over-stretching limit at which a compliant robot stops.
         lift_heights: carrying height of each primitive, m: a stretch drags the cable low
-            (lifting a short span high would over-stretch it), cross and insert lift it over
-            the posts.
+            (lifting a short span high would over-stretch it; the simulated arm goes round the
+            posts on the way), cross and insert lift it over the 5 cm posts. Measured
+            2026-12-13, rule policy, Table I with ground truth, open loop: 6 cm 1/20 (the cable
+            drags over the post tops, 10-14 N), 7 cm 12/20, 7.5 cm 10/20, 8 cm 8/20, 9 cm 6/20
+            (the cable rises from the post to the gripper and a cross over-stretches it by
+            ~14 %); hence 7 cm.
         reach_guard: pull every policy's place point back within the cable's reach
             (:mod:`cableroute.primitives.reach`; beyond the paper). Off (default): the paper's
             protocol, the policy's points are executed as given. Measured 2026-12-13, the guard

@@ -129,3 +129,17 @@ def limit_to_reach(
         return ReachCheck(place, False, available, required)
     clamped = last + (place - last) * (max_seg / seg)
     return ReachCheck(clamped, True, available, required)
+
+
+def bound_stretch(
+    nodes: NDArray[np.floating],
+    fixtures: NDArray[np.floating],
+    pick_node: int,
+    place_xy: NDArray[np.floating],
+    own: tuple[int, ...],
+    taut: float = 0.9,
+) -> ReachCheck:
+    """A stretch's place bounded by the taut path from node 1 round the posts the held span
+    touches (``own``: the step's target posts, never way-points); no carrying height, as the
+    rule's straight-line bound. Used by the rule and the learned policies."""
+    return limit_to_reach(nodes, fixtures, pick_node, place_xy, ignore=own, taut=taut)

@@ -21,9 +21,11 @@ fixture's ``-n`` side, so the cable must be brought to the side ``u = -s * n`` o
   from ``q`` to where it runs now still passes the fixture on its current side (the stretch does
   not cross it). To pull taut without over-stretching, ``q`` is drawn toward node 1 (the end of
   the clamped first edge) until its straight-line distance from node 1 is at most ``taut`` times
-  the cable length between node 1 and node ``k``. The clamp is the only anchor the rule knows: cable wrapped round earlier fixtures
-  needs more length than the straight line, so this bound can still over-stretch (the paper's
-  failure mode A for the rule-based policy).
+  the cable length between node 1 and node ``k``; with ``wrap_aware`` (default) the bound is the
+  taut path from node 1 round the posts that the held span touches
+  (:func:`~cableroute.primitives.reach.limit_to_reach`): cable wrapped round earlier fixtures
+  needs more length than the straight line, and pulling it straight pressed it on the post
+  routed one step before (random benchmark, 2026-12-13: 11 of 44 failures at 12-16 N).
 * Steps *into a channel* (``along_axis=True``, the default; ours as well): both points lie on
   the channel's axis (:func:`~cableroute.primitives.base.channel_axis`, oriented along the
   route). The stretch holds node ``k`` on the axis a distance ``a`` before the channel centre
@@ -62,6 +64,7 @@ from cableroute.primitives.base import (
     robot_for,
     setback_within,
 )
+from cableroute.primitives.reach import bound_stretch
 from cableroute.spatial import project_onto_cable
 
 MIN_SETBACK = 0.02
@@ -77,6 +80,9 @@ class RulePolicy:
         taut: fraction of the available cable length a stretch may span (see module doc).
         along_axis: lay the cable along the channel axis for steps into a channel.
         beyond: with ``along_axis``, how far past the channel centre the insert puts the cable, m.
+        wrap_aware: bound a stretch by the taut path round the posts the held span touches
+            (:func:`~cableroute.primitives.reach.bound_stretch`), not only the straight line
+            from node 1.
     """
 
     name = "rule"
@@ -88,6 +94,7 @@ class RulePolicy:
         taut: float = 0.9,
         along_axis: bool = True,
         beyond: float = 0.02,
+        wrap_aware: bool = True,
     ) -> None:
         if int(c) != c or c < 1:
             raise ValueError(f"c must be a positive integer, got {c!r}")
@@ -100,11 +107,12 @@ class RulePolicy:
         self.taut = float(taut)
         self.along_axis = bool(along_axis)
         self.beyond = float(beyond)
+        self.wrap_aware = bool(wrap_aware)
 
     def __repr__(self) -> str:
         return (
             f"RulePolicy(c={self.c}, d={self.d}, taut={self.taut}, "
-            f"along_axis={self.along_axis}, beyond={self.beyond})"
+            f"along_axis={self.along_axis}, beyond={self.beyond}, wrap_aware={self.wrap_aware})"
         )
 
     def desired_side(self, inp: PrimitiveInput) -> np.ndarray:
@@ -159,7 +167,7 @@ class RulePolicy:
                 if sibling is not None and float(np.dot(inp.fixtures[sibling] - p, u)) > 0.0:
                     place = 0.5 * (p + inp.fixtures[sibling])
                     info["channel_centre"] = True
-        return _action(inp, kind, pick, place, info)
+        return self._action(inp, kind, pick, place, info)
 
     def _along_axis(
         self,
@@ -198,7 +206,7 @@ class RulePolicy:
                     info["moved_past_holder"] = held
             place = centre + self.beyond * axis
             info.update(on_axis)
-        return _action(inp, kind, pick, place, info)
+        return self._action(inp, kind, pick, place, info)
 
     @staticmethod
     def _sibling(inp: PrimitiveInput) -> int | None:
@@ -206,35 +214,41 @@ class RulePolicy:
         others = [i for i in channel_posts(inp) if i != inp.step.fixture_index]
         return others[0] if others else None
 
-
-def _action(
-    inp: PrimitiveInput, kind: PrimitiveKind, pick: int, place: np.ndarray, info: dict
-) -> PrimitiveAction:
-    """The action picking node ``pick`` (or the nearest node clear of the posts,
-    :func:`~cableroute.primitives.base.clear_pick_node`), its place kept clear of the posts
-    (the channel an insert lays the cable into excepted;
-    :func:`~cableroute.primitives.base.keep_clear`)."""
-    nodes = inp.nodes
-    if kind == "stretch":
-        target = nearest_node(nodes, inp.target_xy)
-        chosen = clear_pick_node(nodes, inp.fixtures, pick, 1, max(target - 1, 1))
-    else:
-        held = nearest_node(nodes, inp.holder_xy) if inp.holder_xy is not None else 0
-        chosen = clear_pick_node(nodes, inp.fixtures, pick, held + 1)
-    if chosen != pick:
-        info["pick_moved_off_post"] = pick
-        pick = chosen
-    ignore = channel_posts(inp) if kind == "insert" else ()
-    place, moved = keep_clear(place, inp.fixtures, ignore=ignore)
-    if moved:
-        info["kept_clear"] = True
-    return PrimitiveAction(
-        kind=kind,
-        robot=robot_for(kind),
-        pick_xy=(float(nodes[pick, 0]), float(nodes[pick, 1])),
-        pick_yaw=pick_yaw_at(nodes, pick),
-        place_xy=(float(place[0]), float(place[1])),
-        pick_node=pick,
-        hold_after=kind == "stretch",
-        info=info,
-    )
+    def _action(
+        self, inp: PrimitiveInput, kind: PrimitiveKind, pick: int, place: np.ndarray, info: dict
+    ) -> PrimitiveAction:
+        """The action picking node ``pick`` (or the nearest node clear of the posts,
+        :func:`~cableroute.primitives.base.clear_pick_node`), its place kept clear of the posts
+        (the channel an insert lays the cable into excepted;
+        :func:`~cableroute.primitives.base.keep_clear`)."""
+        nodes = inp.nodes
+        if kind == "stretch":
+            target = nearest_node(nodes, inp.target_xy)
+            chosen = clear_pick_node(nodes, inp.fixtures, pick, 1, max(target - 1, 1))
+        else:
+            held = nearest_node(nodes, inp.holder_xy) if inp.holder_xy is not None else 0
+            chosen = clear_pick_node(nodes, inp.fixtures, pick, held + 1)
+        if chosen != pick:
+            info["pick_moved_off_post"] = pick
+            pick = chosen
+        if kind == "stretch" and self.wrap_aware:
+            # the held span runs round the posts it touches, not straight from node 1
+            own = channel_posts(inp) or (inp.step.fixture_index,)
+            check = bound_stretch(nodes, inp.fixtures, pick, place, own, self.taut)
+            if check.clamped:
+                place = check.place
+                info["wrap_clamped"] = True
+        ignore = channel_posts(inp) if kind == "insert" else ()
+        place, moved = keep_clear(place, inp.fixtures, ignore=ignore)
+        if moved:
+            info["kept_clear"] = True
+        return PrimitiveAction(
+            kind=kind,
+            robot=robot_for(kind),
+            pick_xy=(float(nodes[pick, 0]), float(nodes[pick, 1])),
+            pick_yaw=pick_yaw_at(nodes, pick),
+            place_xy=(float(place[0]), float(place[1])),
+            pick_node=pick,
+            hold_after=kind == "stretch",
+            info=info,
+        )

@@ -9,7 +9,9 @@ cross/insert while robot 0 holds, a pick at or before the held node is moved one
 (as the rule policy does: picking between the clamp and the holder cannot route the cable).
 Pick and place are kept clear of the posts as the rule's are
 (:func:`~cableroute.primitives.base.clear_pick_node`,
-:func:`~cableroute.primitives.base.keep_clear`; an insert's own channel excepted).
+:func:`~cableroute.primitives.base.keep_clear`; an insert's own channel excepted), and a stretch's
+place is bounded by the taut path round the posts the held span touches, as the rule's
+(:func:`~cableroute.primitives.reach.bound_stretch`, 90 % of the cable length).
 
 The heatmap's pick is the argmax over the pick map's pixels on the cable (dilated by one pixel;
 ``pick_on_cable=False``: the whole map, as the paper): a grasp can only land on the cable.
@@ -47,6 +49,7 @@ from cableroute.primitives.base import (
     robot_for,
 )
 from cableroute.primitives.learned.canvas import render_canvas
+from cableroute.primitives.reach import bound_stretch
 
 LEARNED_NAMES = ("heatmap", "regression")
 WEIGHTS_FORMAT_VERSION = 1
@@ -148,6 +151,12 @@ class _LearnedPolicy:
         if clear != j:
             info["pick_moved_off_post"] = j
             j = clear
+        if kind == "stretch":
+            own = channel_posts(inp) or (inp.step.fixture_index,)
+            check = bound_stretch(nodes, inp.fixtures, j, np.asarray(place, float), own)
+            if check.clamped:
+                info["wrap_clamped"] = True
+                place = check.place
         ignore = channel_posts(inp) if kind == "insert" else ()
         place, kept_clear = keep_clear(place, inp.fixtures, ignore=ignore)
         if kept_clear:
