@@ -13,7 +13,8 @@ fixture's ``-n`` side, so the cable must be brought to the side ``u = -s * n`` o
   spacing (``d = 5 cm`` would overshoot a 4 cm channel and put the cable outside the other post);
   otherwise ``p + d * u``.
 * ``stretch`` (the paper does not spell the rule out; ours): pick node ``k = j - c`` toward the
-  fixed end (clamped to ``k >= 1``: node 0 is clamped). Place it *before* the fixture along the
+  fixed end (clamped to ``k >= 1``: node 0 is clamped; further back by what ``j + c`` overshoots
+  the loose end, so the two grasps stay ``2c`` nodes apart). Place it *before* the fixture along the
   cable, ``q = p - a * t + e * u`` with ``a`` the arc length from node ``k`` to node ``j`` and a
   small offset ``e = min(d, w) / 2`` toward the target side (``w``: current fixture-to-cable
   distance). The held point is then on the fixture's line or slightly on the target side, so the
@@ -141,7 +142,7 @@ class RulePolicy:
         u = -float(inp.step.target_sign) * left_normal(t)
         info.update(closest_node=j, side=[float(u[0]), float(u[1])])
         if kind == "stretch":
-            pick = int(np.clip(j - self.c, 1, last))
+            pick = int(np.clip(j - self._back(j, last), 1, last))
             s = polyline_lengths(nodes[:, :2])
             a = max(float(s[j] - s[pick]), inp.node_spacing)
             w = float(project_onto_cable(nodes, p[None, :]).distance[0])
@@ -187,7 +188,7 @@ class RulePolicy:
             place = None
             # node j - c first; nearer the channel when the clamp is too close for that node to
             # reach the axis with its span to node 1 taut
-            for pick in range(max(j - self.c, 1), max(j - 1, 2)):
+            for pick in range(max(j - self._back(j, last), 1), max(j - 1, 2)):
                 a = max(float(s[j] - s[pick]), inp.node_spacing)
                 reach = self.taut * float(s[pick] - s[1])
                 back = setback_within(centre, -axis, a, nodes[1, :2], reach)
@@ -207,6 +208,13 @@ class RulePolicy:
             place = centre + self.beyond * axis
             info.update(on_axis)
         return self._action(inp, kind, pick, place, info)
+
+    def _back(self, j: int, last: int) -> int:
+        """Nodes from the fixture's nearest node back to the stretch pick: ``c``, plus what the
+        cross/insert pick ``j + c`` loses at the loose end, so the two grasps stay ``2c`` nodes
+        apart (a cross near the loose end otherwise over-stretches the short span between them:
+        paper-1 seed 3, 14 %)."""
+        return self.c + max(j + self.c - last, 0)
 
     @staticmethod
     def _sibling(inp: PrimitiveInput) -> int | None:
