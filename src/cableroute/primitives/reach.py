@@ -31,6 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from cableroute.geometry import polyline_lengths
+from cableroute.primitives.base import PrimitiveInput, channel_posts
 
 TOUCH_DISTANCE = 0.025
 """m: a fixture point this close to the held span is taken to bend the cable."""
@@ -132,14 +133,22 @@ def limit_to_reach(
 
 
 def bound_stretch(
-    nodes: NDArray[np.floating],
-    fixtures: NDArray[np.floating],
-    pick_node: int,
-    place_xy: NDArray[np.floating],
-    own: tuple[int, ...],
-    taut: float = 0.9,
+    inp: PrimitiveInput, pick_node: int, place_xy: NDArray[np.floating], taut: float = 0.9
 ) -> ReachCheck:
     """A stretch's place bounded by the taut path from node 1 round the posts the held span
-    touches (``own``: the step's target posts, never way-points); no carrying height, as the
-    rule's straight-line bound. Used by the rule and the learned policies."""
-    return limit_to_reach(nodes, fixtures, pick_node, place_xy, ignore=own, taut=taut)
+    touches; the step's own target posts are never way-points, and a channel the cable runs
+    through counts once, at its centre (its two posts are not two bends). No carrying height,
+    as the rule's straight-line bound. Used by the rule and the learned policies."""
+    pts = np.array(inp.fixtures, dtype=float).reshape(-1, 2)
+    ignore = set(channel_posts(inp) or (inp.step.fixture_index,))
+    channels: dict[str, list[int]] = {}
+    for i, p in enumerate(inp.fixture_points):
+        if p.kind == "channel":
+            channels.setdefault(p.fixture, []).append(i)
+    for idx in channels.values():
+        if len(idx) == 2 and not ignore.intersection(idx):
+            pts[idx[0]] = pts[idx].mean(axis=0)
+            ignore.add(idx[1])
+    return limit_to_reach(
+        inp.nodes, pts, pick_node, place_xy, ignore=tuple(sorted(ignore)), taut=taut
+    )

@@ -241,8 +241,7 @@ class RulePolicy:
             pick = chosen
         if kind == "stretch" and self.wrap_aware:
             # the held span runs round the posts it touches, not straight from node 1
-            own = channel_posts(inp) or (inp.step.fixture_index,)
-            check = bound_stretch(nodes, inp.fixtures, pick, place, own, self.taut)
+            check = bound_stretch(inp, pick, place, self.taut)
             if check.clamped:
                 place = check.place
                 info["wrap_clamped"] = True

@@ -152,8 +152,7 @@ class _LearnedPolicy:
             info["pick_moved_off_post"] = j
             j = clear
         if kind == "stretch":
-            own = channel_posts(inp) or (inp.step.fixture_index,)
-            check = bound_stretch(nodes, inp.fixtures, j, np.asarray(place, float), own)
+            check = bound_stretch(inp, j, np.asarray(place, float))
             if check.clamped:
                 info["wrap_clamped"] = True
                 place = check.place
