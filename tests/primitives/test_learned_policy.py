@@ -14,7 +14,7 @@ import torch
 from cableroute.errors import PrimitiveError
 from cableroute.geometry import resample_polyline
 from cableroute.planning import plan_route
-from cableroute.primitives.base import PrimitiveInput, pick_yaw_at
+from cableroute.primitives.base import PrimitiveInput, nearest_node, pick_yaw_at
 from cableroute.primitives.learned.canvas import CHANNELS
 from cableroute.primitives.learned.models import HeatmapNet, RegressionNet
 from cableroute.primitives.learned.policy import (
@@ -22,6 +22,7 @@ from cableroute.primitives.learned.policy import (
     RegressionPolicy,
     load_description,
     load_learned_policy,
+    pick_span,
 )
 from cableroute.primitives.registry import get_policy
 from cableroute.scenario import load_scenario
@@ -136,7 +137,7 @@ def test_heatmap_pick_is_taken_on_the_cable_and_far_peak_still_flagged():
     logits = torch.full((2, 64, 64), -5.0)
     far_r, far_c = np.rint(table_to_pixel(np.array([0.3, 0.35]))).astype(int)  # off the cable
     logits[0, far_r, far_c] = 10.0
-    j = 25
+    j = max(nearest_node(inp.nodes, inp.target_xy) - 5, 2)  # a stretch grasps before the target
     r, c = np.rint(table_to_pixel(inp.nodes[j, :2])).astype(int)
     logits[0, r, c] = 5.0  # a weaker peak on the cable
     on_cable = HeatmapPolicy(_Const(logits), desc).act(inp, "stretch")
@@ -145,3 +146,22 @@ def test_heatmap_pick_is_taken_on_the_cable_and_far_peak_still_flagged():
     anywhere = HeatmapPolicy(_Const(logits), desc, pick_on_cable=False).act(inp, "stretch")
     assert anywhere.far_off and "raw_pick" not in anywhere.info
     assert np.linalg.norm(np.array(anywhere.info["predicted_pick"]) - [0.3, 0.35]) < 0.02
+
+
+def test_heatmap_stretch_pick_stays_between_clamp_and_target():
+    from cableroute.primitives.learned.canvas import table_to_pixel
+
+    desc = {"canvas": {"size": 64, "extent": 1.0}, "far_off": {"min_peak": 0.01}}
+    inp = _input()
+    target = nearest_node(inp.nodes, inp.target_xy)
+    logits = torch.full((2, 64, 64), -5.0)
+    beyond = min(target + 8, 49)  # the strongest peak lies past the target
+    r, c = np.rint(table_to_pixel(inp.nodes[beyond, :2])).astype(int)
+    logits[0, r, c] = 10.0
+    before = max(target - 5, 2)
+    r, c = np.rint(table_to_pixel(inp.nodes[before, :2])).astype(int)
+    logits[0, r, c] = 5.0
+    act = HeatmapPolicy(_Const(logits), desc).act(inp, "stretch")
+    assert act.pick_node < target and abs(act.pick_node - before) <= 1
+    assert pick_span(inp, "stretch") == (1, target - 1)
+    assert pick_span(inp, "cross") == (1, 49)

@@ -24,8 +24,9 @@ def available_policies() -> list[str]:
 def best_policy() -> str:
     """The best policy available by the latest measured evaluation (see README)."""
     avail = available_policies()
-    # measured order (README, Table I on 2026-12-13, session 2, weights v6): the rule baseline
-    # still beats the learned policies in simulation, so it is preferred until they improve
+    # measured order (README, 2026-12-13, session 3, weights v7): the rule baseline beats the
+    # learned policies in simulation (Table I 20/20 vs heatmap 5/20, random 72 vs 68 %), so it
+    # is preferred until they improve
     for name in ("rule", "heatmap", "regression"):
         if name in avail:
             return name

@@ -156,12 +156,7 @@ class RulePolicy:
                 place = anchor + (place - anchor) * (reach / span)
             info.update(setback=a, lateral=e, taut_clamped=bool(span > reach))
         else:
-            pick = min(j + self.c, last)
-            if inp.holder_xy is not None:
-                held = nearest_node(nodes, inp.holder_xy)
-                if pick <= held:
-                    pick = min(held + 1, last)
-                    info["moved_past_holder"] = held
+            pick = self._route_pick(inp, j, info)
             place = p + self.d * u
             if kind == "insert":
                 sibling = self._sibling(inp)
@@ -199,15 +194,21 @@ class RulePolicy:
             if place is None:  # no node reaches the axis: the side-offset stretch instead
                 return self._side_offset(inp, kind, info)
         else:
-            pick = min(j + self.c, last)
-            if inp.holder_xy is not None:
-                held = nearest_node(nodes, inp.holder_xy)
-                if pick <= held:
-                    pick = min(held + 1, last)
-                    info["moved_past_holder"] = held
+            pick = self._route_pick(inp, j, info)
             place = centre + self.beyond * axis
             info.update(on_axis)
         return self._action(inp, kind, pick, place, info)
+
+    def _route_pick(self, inp: PrimitiveInput, j: int, info: dict) -> int:
+        """Cross/insert pick: node ``j + c``, moved past the node robot 0 holds."""
+        last = inp.nodes.shape[0] - 1
+        pick = min(j + self.c, last)
+        if inp.holder_xy is not None:
+            held = nearest_node(inp.nodes, inp.holder_xy)
+            if pick <= held:
+                pick = min(held + 1, last)
+                info["moved_past_holder"] = held
+        return pick
 
     def _back(self, j: int, last: int) -> int:
         """Nodes from the fixture's nearest node back to the stretch pick: ``c``, plus what the

@@ -13,8 +13,10 @@ Pick and place are kept clear of the posts as the rule's are
 place is bounded by the taut path round the posts the held span touches, as the rule's
 (:func:`~cableroute.primitives.reach.bound_stretch`, 90 % of the cable length).
 
-The heatmap's pick is the argmax over the pick map's pixels on the cable (dilated by one pixel;
-``pick_on_cable=False``: the whole map, as the paper): a grasp can only land on the cable.
+The heatmap's pick is the argmax over the pick map's pixels on the part of the cable the
+primitive may grasp (:func:`pick_span`: a stretch between the clamp and the target, a
+cross/insert beyond the holder; dilated by one pixel; ``pick_on_cable=False``: the whole map, as
+the paper): a grasp can only land on the cable, and a stretch beyond its fixture is no stretch.
 
 Far-off prediction (the paper's failure mode C): ``far_off=True`` when the predicted pick (for the
 heatmap: the whole map's argmax) lies more than ``max_pick_distance`` (3 cm) from the cable, or (heatmap) when the pick or the place
@@ -100,7 +102,7 @@ class _LearnedPolicy:
             self._torch.set_num_threads(threads)
 
     def _decode(
-        self, out: Any, canvas: np.ndarray
+        self, out: Any, canvas: np.ndarray, inp: PrimitiveInput, kind: PrimitiveKind
     ) -> tuple[np.ndarray, np.ndarray, dict[str, Any], bool]:
         raise NotImplementedError
 
@@ -109,7 +111,7 @@ class _LearnedPolicy:
         if kind not in PRIMITIVE_KINDS:
             raise PrimitiveError(f"unknown primitive kind {kind!r}; use one of {PRIMITIVE_KINDS}")
         canvas = self.canvas(inp, kind)
-        pick, place, info, flat = self._decode(self._forward(canvas), canvas)
+        pick, place, info, flat = self._decode(self._forward(canvas), canvas, inp, kind)
         raw = info.get("raw_pick")
         return self.action_from_points(
             inp, kind, pick, place, info, flat, far_check=None if raw is None else np.array(raw)
@@ -194,15 +196,13 @@ class HeatmapPolicy(_LearnedPolicy):
         super().__init__(net, description)
         self.pick_on_cable = bool(pick_on_cable)
 
-    def _decode(self, out, canvas):
-        from scipy.ndimage import binary_dilation
-
-        from cableroute.primitives.learned.canvas import CHANNELS
+    def _decode(self, out, canvas, inp, kind):
         from cableroute.primitives.learned.train import decode_heatmaps
 
         mask = None
         if self.pick_on_cable:
-            mask = binary_dilation(canvas[CHANNELS.index("cable")] > 0, iterations=1)
+            lo, hi = pick_span(inp, kind)
+            mask = span_mask(inp.nodes, lo, hi, self.size, self.extent)
         d = decode_heatmaps(out, self.size, self.extent, pick_mask=mask)
         flat = bool(np.min(d.peak) < self.min_peak)
         info = {
@@ -226,11 +226,45 @@ class RegressionPolicy(_LearnedPolicy):
 
     name = "regression"
 
-    def _decode(self, out, canvas):
+    def _decode(self, out, canvas, inp, kind):
         from cableroute.primitives.learned.train import decode_regression
 
         pick, place = decode_regression(out, self.extent)
         return pick, place, {}, False
+
+
+def pick_span(inp: PrimitiveInput, kind: PrimitiveKind) -> tuple[int, int]:
+    """Nodes ``lo..hi`` a pick of ``kind`` may take: a stretch holds the cable between the clamp
+    and the target (node 1 to the node before the target's nearest), a cross/insert picks it
+    beyond the holder."""
+    last = inp.nodes.shape[0] - 1
+    if kind == "stretch":
+        return 1, max(nearest_node(inp.nodes, inp.target_xy) - 1, 1)
+    if inp.holder_xy is not None:
+        return min(nearest_node(inp.nodes, inp.holder_xy) + 1, last), last
+    return 1, last
+
+
+def span_mask(nodes: np.ndarray, lo: int, hi: int, size: int, extent: float) -> np.ndarray | None:
+    """(size, size) pixels of the cable between nodes ``lo`` and ``hi``, dilated by one pixel;
+    None when that part of the cable is off the canvas."""
+    from scipy.ndimage import binary_dilation
+
+    from cableroute.geometry import polyline_lengths, resample_polyline
+    from cableroute.primitives.learned.canvas import pixel_size, table_to_pixel
+
+    part = np.asarray(nodes, dtype=float)[lo : hi + 1, :2]
+    if part.shape[0] == 1:
+        part = np.vstack([part, part])
+    length = float(polyline_lengths(part)[-1])
+    n = max(int(np.ceil(length / (0.4 * pixel_size(size, extent)))) + 1, 2)
+    rc = np.rint(table_to_pixel(resample_polyline(part, n), size, extent)).astype(int)
+    ok = np.all((rc >= 0) & (rc < size), axis=1)
+    if not np.any(ok):
+        return None
+    mask = np.zeros((size, size), dtype=bool)
+    mask[rc[ok, 0], rc[ok, 1]] = True
+    return binary_dilation(mask, iterations=1)
 
 
 def _weights_dir():
