@@ -290,6 +290,18 @@ def clear_pick_node(
     return node
 
 
+def pick_span(inp: PrimitiveInput, kind: PrimitiveKind) -> tuple[int, int]:
+    """Nodes ``lo..hi`` a pick of ``kind`` may take: a stretch holds the cable between the clamp
+    and the target (node 1 to the node before the target's nearest), a cross/insert picks it
+    beyond the holder."""
+    last = inp.nodes.shape[0] - 1
+    if kind == "stretch":
+        return 1, max(nearest_node(inp.nodes, inp.target_xy) - 1, 1)
+    if inp.holder_xy is not None:
+        return min(nearest_node(inp.nodes, inp.holder_xy) + 1, last), last
+    return 1, last
+
+
 def setback_within(
     start: NDArray[np.float64],
     direction: NDArray[np.float64],

@@ -61,6 +61,7 @@ from cableroute.primitives.base import (
     keep_clear,
     left_normal,
     nearest_node,
+    pick_span,
     pick_yaw_at,
     robot_for,
     setback_within,
@@ -231,12 +232,7 @@ class RulePolicy:
         (the channel an insert lays the cable into excepted;
         :func:`~cableroute.primitives.base.keep_clear`)."""
         nodes = inp.nodes
-        if kind == "stretch":
-            target = nearest_node(nodes, inp.target_xy)
-            chosen = clear_pick_node(nodes, inp.fixtures, pick, 1, max(target - 1, 1))
-        else:
-            held = nearest_node(nodes, inp.holder_xy) if inp.holder_xy is not None else 0
-            chosen = clear_pick_node(nodes, inp.fixtures, pick, held + 1)
+        chosen = clear_pick_node(nodes, inp.fixtures, pick, *pick_span(inp, kind))
         if chosen != pick:
             info["pick_moved_off_post"] = pick
             pick = chosen

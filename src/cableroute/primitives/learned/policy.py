@@ -47,6 +47,7 @@ from cableroute.primitives.base import (
     clear_pick_node,
     keep_clear,
     nearest_node,
+    pick_span,
     pick_yaw_at,
     robot_for,
 )
@@ -231,18 +232,6 @@ class RegressionPolicy(_LearnedPolicy):
 
         pick, place = decode_regression(out, self.extent)
         return pick, place, {}, False
-
-
-def pick_span(inp: PrimitiveInput, kind: PrimitiveKind) -> tuple[int, int]:
-    """Nodes ``lo..hi`` a pick of ``kind`` may take: a stretch holds the cable between the clamp
-    and the target (node 1 to the node before the target's nearest), a cross/insert picks it
-    beyond the holder."""
-    last = inp.nodes.shape[0] - 1
-    if kind == "stretch":
-        return 1, max(nearest_node(inp.nodes, inp.target_xy) - 1, 1)
-    if inp.holder_xy is not None:
-        return min(nearest_node(inp.nodes, inp.holder_xy) + 1, last), last
-    return 1, last
 
 
 def span_mask(nodes: np.ndarray, lo: int, hi: int, size: int, extent: float) -> np.ndarray | None:
