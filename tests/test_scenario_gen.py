@@ -189,3 +189,20 @@ def test_perturb_spreads_match_the_jitter():
     # the cable shape jitter moves the loose end laterally by a few cable_shape stds, not more
     ends = np.array([t.initial_polyline()[-1] for t in trials])
     assert 0.01 < np.std(ends[:, 1]) < 0.05
+
+
+def _last_fixture_reach(sc) -> float:
+    """Straight-line distance from the clamp to the last fixture, over the cable length."""
+    last = np.asarray(sc.fixtures[-1].position, dtype=float)
+    return float(np.linalg.norm(last - np.asarray(sc.fixed_end[:2]))) / sc.cable.length
+
+
+def test_route_fraction_moves_fixtures_toward_the_loose_end():
+    short = [generate_scenario(s, 3, route_fraction=(0.45, 0.5)) for s in range(6)]
+    long = [generate_scenario(s, 3, route_fraction=(0.88, 0.92)) for s in range(6)]
+    # a chord is no longer than its arc: on a route of <= 0.5 L every fixture is within 0.5 L
+    # (plus the post's offset from the route)
+    assert max(map(_last_fixture_reach, short)) <= 0.5 + 0.03
+    assert np.mean([_last_fixture_reach(s) for s in long]) > 0.6
+    with pytest.raises(ScenarioError, match="route_fraction"):
+        generate_scenario(0, 3, route_fraction=(0.9, 0.5))

@@ -115,6 +115,7 @@ def _try_generate(
     channel_prob: float,
     layout_kind: str,
     post_radius: float,
+    route_fraction: tuple[float, float] = ROUTE_FRACTION,
 ) -> tuple[tuple[float, float, float], Layout, list[FixtureSpec]] | None:
     """One attempt; ``None`` when a constraint fails (the caller re-samples)."""
     half = table / 2.0
@@ -148,10 +149,10 @@ def _try_generate(
         return None
 
     # Goal route: a smooth bend from the clamp, bounded curvature, inside the table.
-    target = rng.uniform(*ROUTE_FRACTION) * length
+    target = rng.uniform(*route_fraction) * length
     route = _cut(_lateral_curve(rng, start, heading, target, rng.uniform(0.05, 0.16)), target)
     route_len = polyline_lengths(route)[-1]
-    if route_len < 0.9 * ROUTE_FRACTION[0] * length:
+    if route_len < 0.9 * route_fraction[0] * length:
         return None
     if _curvature(route).max() > MAX_CURVATURE or not _inside(route, half, TABLE_MARGIN):
         return None
@@ -236,6 +237,7 @@ def generate_scenario(
     jitter: Jitter | None = None,
     name: str | None = None,
     max_attempts: int = 2000,
+    route_fraction: tuple[float, float] = ROUTE_FRACTION,
 ) -> Scenario:
     """A random scenario whose goal is reachable by construction.
 
@@ -263,6 +265,9 @@ def generate_scenario(
         jitter: per-trial randomisation recorded in the scenario (default :class:`Jitter`).
         name: scenario name (default ``gen-<seed>``).
         max_attempts: attempts before giving up.
+        route_fraction: goal route arc length as a fraction of the cable length, (min, max);
+            the larger the maximum, the nearer the loose end the last fixture can be (the paper's
+            scenarios leave about 10 cm).
 
     Returns:
         The validated scenario.
@@ -282,6 +287,10 @@ def generate_scenario(
         raise ScenarioError(
             f"generate_scenario: channel_prob must be in [0, 1], got {channel_prob}"
         )
+    if not 0.0 < route_fraction[0] <= route_fraction[1] < 1.0:
+        raise ScenarioError(
+            f"generate_scenario: route_fraction must satisfy 0 < min <= max < 1, got {route_fraction!r}"
+        )
     if layout not in ("straight", "polyline", "random"):
         raise ScenarioError(
             f'generate_scenario: layout must be "straight", "polyline" or "random", got {layout!r}'
@@ -298,7 +307,9 @@ def generate_scenario(
     kind = layout if layout != "random" else ("straight" if rng.random() < 0.5 else "polyline")
     label = name or f"gen-{seed}"
     for _ in range(max_attempts):
-        out = _try_generate(rng, k, cable, table, channel_prob, kind, post_radius)
+        out = _try_generate(
+            rng, k, cable, table, channel_prob, kind, post_radius, tuple(route_fraction)
+        )
         if out is None:
             continue
         fixed_end, lay, fixtures = out

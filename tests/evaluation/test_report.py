@@ -217,3 +217,24 @@ def test_eval_cli_throughput_line(monkeypatch, capsys):
     assert (
         out[-1] == "episodes=8 episodes_per_min_1w=10.00 episodes_per_min_2w=18.00 speedup_2w=1.80"
     )
+
+
+def test_eval_cli_weights_folder(tmp_path, monkeypatch):
+    import shutil
+    from importlib import resources
+
+    from cableroute.primitives.learned.policy import WEIGHTS_ENV
+
+    with pytest.raises(CableRouteError, match="no such folder"):
+        eval_cli.run(_parse(eval_cli, ["table1", "--weights", str(tmp_path / "none"), "--list"]))
+    shipped = resources.files("cableroute") / "weights"
+    for suffix in (".pt", ".json"):
+        shutil.copy(str(shipped / f"heatmap{suffix}"), tmp_path / f"heatmap{suffix}")
+    monkeypatch.delenv(WEIGHTS_ENV, raising=False)
+    monkeypatch.setattr(
+        eval_cli, "_use_weights", lambda folder: monkeypatch.setenv(WEIGHTS_ENV, folder)
+    )
+    assert eval_cli.run(_parse(eval_cli, ["table1", "--weights", str(tmp_path), "--list"])) == 0
+    used = eval_cli._weights_in_use({"heatmap", "rule"})
+    assert list(used) == ["heatmap"] and used["heatmap"]["folder"] == str(tmp_path)
+    assert len(used["heatmap"]["sha256"]) == 64

@@ -173,3 +173,38 @@ def test_training_reads_several_folders_and_refuses_shared_seeds(tmp_path):
     assert len(load_training_demos(tmp_path / "a")[0]) == 2
     with pytest.raises(PrimitiveError, match="seed 2 is in both"):
         load_training_demos([tmp_path / "a", tmp_path / "c"])
+
+
+def test_rule_first_label_takes_the_rules_action_when_it_succeeded(tmp_path):
+    from cableroute.primitives.learned.dataset import choose_label
+
+    raw = _fake_demo(5)
+    raw["nodes"] = np.column_stack([np.linspace(0, 0.49, 50), np.zeros(50), np.zeros(50)])
+    raw["candidates"] = np.array([[0.2, 0.0, 0.3, 0.1, 0.0], [0.1, 0.2, 0.3, 0.4, 0.0]])
+    raw["candidate_scores"] = np.array([0.01, 0.02])  # the stored label is the best, candidate 1
+    demo = load_demo(save_demo(tmp_path, raw))
+    first = choose_label(demo, "rule-first")
+    assert np.allclose(first.pick, [0.2, 0.0]) and np.allclose(first.place, [0.3, 0.1])
+    assert first.pick_node == 20 and first.score == pytest.approx(0.01)
+    assert choose_label(demo, "best") is demo
+    raw["candidate_scores"] = np.array([-1.5, 0.02])  # the rule failed: the best stays
+    failed = load_demo(save_demo(tmp_path, raw))
+    assert np.allclose(choose_label(failed, "rule-first").pick, [0.1, 0.2])
+    with pytest.raises(PrimitiveError, match="label choice"):
+        choose_label(demo, "newest")
+
+
+def test_dagger_candidates_try_the_learned_action_second():
+    from cableroute.primitives.learned.annotator import _visitor
+    from cableroute.primitives.rule import RulePolicy
+
+    cfg = AnnotatorConfig(visit_policy="heatmap")
+    learned = _visitor(cfg)
+    assert _visitor(AnnotatorConfig()) is None
+    assert len(cfg.to_dict()["visit_weights_sha256"]) == 64  # the visiting weights are recorded
+    inp = _channel_input(0.3)
+    cands = _candidates(inp, "stretch", 4, np.random.default_rng(0), learned)
+    assert len(cands) == 4
+    rule, mine = RulePolicy().act(inp, "stretch"), learned.act(inp, "stretch")
+    assert np.allclose(cands[0][0], rule.pick_xy) and np.allclose(cands[0][2], rule.place_xy)
+    assert np.allclose(cands[1][0], mine.pick_xy) and np.allclose(cands[1][2], mine.place_xy)

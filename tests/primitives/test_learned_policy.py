@@ -165,3 +165,75 @@ def test_heatmap_stretch_pick_stays_between_clamp_and_target():
     assert act.pick_node < target and abs(act.pick_node - before) <= 1
     assert pick_span(inp, "stretch") == (1, target - 1)
     assert pick_span(inp, "cross") == (1, 49)
+
+
+def test_weights_folder_from_the_environment(tmp_path, monkeypatch):
+    from cableroute.primitives.learned.policy import WEIGHTS_ENV, weights_folder
+
+    assert weights_folder() == WEIGHTS
+    monkeypatch.setenv(WEIGHTS_ENV, str(tmp_path))
+    assert weights_folder() == tmp_path
+    with pytest.raises(PrimitiveError, match="no heatmap weights"):
+        load_learned_policy("heatmap")
+    shutil.copy(WEIGHTS / "heatmap.pt", tmp_path / "heatmap.pt")
+    shutil.copy(WEIGHTS / "heatmap.json", tmp_path / "heatmap.json")
+    assert load_learned_policy("heatmap").size == 64
+
+
+@pytest.mark.parametrize("mirror", [False, True])
+def test_target_frame_canvas_and_actions_move_with_the_scene(mirror):
+    import dataclasses
+
+    torch.manual_seed(0)
+    desc = {"canvas": {"size": 64, "extent": 1.0, "frame": "target"}}
+    pol = HeatmapPolicy(HeatmapNet(len(CHANNELS)), desc)
+    inp = _input("paper-2")
+    ang = 0.7
+    mat = np.array([[np.cos(ang), -np.sin(ang)], [np.sin(ang), np.cos(ang)]])
+    if mirror:
+        mat = mat @ np.diag([-1.0, 1.0])
+    nodes = inp.nodes.copy()
+    nodes[:, :2] = inp.nodes[:, :2] @ mat.T + [0.05, -0.02]
+    sign = -inp.step.target_sign if mirror else inp.step.target_sign
+    moved = dataclasses.replace(
+        inp,
+        nodes=nodes,
+        fixtures=inp.fixtures @ mat.T + [0.05, -0.02],
+        step=dataclasses.replace(inp.step, target_sign=sign),
+    )
+    # equal up to rounding of the dense cable samples to pixels (the arc values, < 0.01)
+    assert np.allclose(pol.canvas(inp, "stretch"), pol.canvas(moved, "stretch"), atol=0.01)
+    a, b = pol.act(inp, "stretch"), pol.act(moved, "stretch")
+    assert a.pick_node == b.pick_node
+    expected = np.asarray(a.place_xy) @ mat.T + [0.05, -0.02]
+    assert np.allclose(b.place_xy, expected, atol=2e-3)
+
+
+def test_learned_picks_leave_room_for_the_other_grasp():
+    from cableroute.primitives.base import ROUTE_GAP, ROUTE_ROOM
+    from cableroute.primitives.learned.canvas import table_to_pixel
+
+    desc = {"canvas": {"size": 64, "extent": 1.0}, "far_off": {"min_peak": 0.0}}
+    inp = _input()
+    last = inp.nodes.shape[0] - 1
+    room = int(np.ceil(ROUTE_ROOM / inp.node_spacing))
+    gap = int(np.ceil(ROUTE_GAP / inp.node_spacing))
+    assert pick_span(inp, "stretch", leave_room=True)[1] == min(
+        nearest_node(inp.nodes, inp.target_xy) - 1, last - room
+    )
+
+    def peak_at(node: int) -> torch.Tensor:
+        logits = torch.full((2, 64, 64), -5.0)
+        r, c = np.rint(table_to_pixel(inp.nodes[node, :2])).astype(int)
+        logits[:, r, c] = 10.0
+        return logits
+
+    # a regression stretch predicted at the loose end is moved back by ROUTE_ROOM
+    away = torch.tensor([*(inp.nodes[last - 1, :2] / 0.5), 0.0, 0.0], dtype=torch.float32)
+    stretch = RegressionPolicy(_Const(away), desc).act(inp, "stretch")
+    assert stretch.pick_node <= last - room and "moved_into_span" in stretch.info
+    # a cross predicted two nodes past the holder grasps ROUTE_GAP beyond it
+    held = 20
+    holder = _input(holder=inp.nodes[held, :2])
+    cross = HeatmapPolicy(_Const(peak_at(held + 2)), desc).act(holder, "cross")
+    assert held + gap <= cross.pick_node <= held + gap + 1

@@ -121,6 +121,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "the paper); trial ids end in |compliant",
     )
     p.add_argument(
+        "--weights",
+        default=None,
+        metavar="DIR",
+        help="load the learned policies' weights from DIR (heatmap.pt/.json, regression.pt/.json, "
+        "as `cableroute train primitives` writes them) instead of the shipped ones",
+    )
+    p.add_argument(
         "--throughput",
         action="store_true",
         help="measure episodes/min on a small fixed set (paper-1..4, rule) with 1 and 2 workers",
@@ -148,6 +155,39 @@ def _cables(text: str | None) -> list[str | None] | None:
     return out
 
 
+def _use_weights(folder: str) -> None:
+    """Point the learned policies (here and in worker processes) at ``folder``."""
+    import os
+    from pathlib import Path
+
+    from cableroute.primitives.learned.policy import WEIGHTS_ENV
+
+    path = Path(folder).resolve()
+    if not path.is_dir():
+        raise CableRouteError(f"--weights {folder}: no such folder")
+    os.environ[WEIGHTS_ENV] = str(path)
+
+
+def _weights_in_use(policies: set[str]) -> dict[str, dict[str, str]]:
+    """Folder and SHA-256 of the weights each learned policy of the run loads (recorded in
+    ``eval_info.json``, so results of different weights are told apart)."""
+    from cableroute.errors import PrimitiveError
+    from cableroute.primitives.learned.policy import (
+        LEARNED_NAMES,
+        load_description,
+        weights_folder,
+    )
+
+    out: dict[str, dict[str, str]] = {}
+    for name in sorted(policies & set(LEARNED_NAMES)):
+        try:
+            desc = load_description(name)
+        except PrimitiveError:
+            continue
+        out[name] = {"folder": str(weights_folder()), "sha256": str(desc.get("sha256"))}
+    return out
+
+
 def _throughput(args: argparse.Namespace) -> int:
     from cableroute.evaluation.harness import measure_throughput, throughput_specs
 
@@ -172,6 +212,8 @@ def run(args: argparse.Namespace) -> int:
     from cableroute.evaluation.harness import default_out, run_evaluation
     from cableroute.evaluation.trials import build_suite
 
+    if args.weights:
+        _use_weights(args.weights)
     if args.throughput:
         return _throughput(args)
     suite = args.suite or ("custom" if args.scenarios else None)
@@ -209,6 +251,7 @@ def run(args: argparse.Namespace) -> int:
     )
     config["reach_guard"] = bool(args.reach_guard)
     config["compliant"] = bool(args.compliant)
+    config["weights"] = _weights_in_use({s.policy for s in specs})
     if args.reach_guard or args.compliant:
         specs = [
             dataclasses.replace(

@@ -5,6 +5,9 @@ Examples::
 
     cableroute annotate --out data/prim --seeds 0:300 --workers 2
     cableroute annotate --out data/prim --seeds 0:300 --ray-address auto     # on a Ray cluster
+    # DAgger: the trained heatmap visits the states, the search labels them
+    cableroute annotate --out data/prim-dagger --seeds 2000:2300 --visit-policy heatmap \
+        --visit-weights runs/prim/heatmap --advance-prob 0.8
     cableroute train primitives data/prim --model heatmap --epochs 40 --out runs/heatmap
     cableroute train primitives data/prim --model both --epochs 40 --out runs/prim --install
 
@@ -49,7 +52,37 @@ def add_annotate_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--n-route", type=int, default=4, help="cross/insert candidates per demonstration"
     )
+    p.add_argument(
+        "--visit-policy",
+        choices=("rule", "heatmap", "regression"),
+        default="rule",
+        help="policy that executes the steps before the annotated one (DAgger: a learned policy "
+        "visits the states and its own action is tried among the candidates)",
+    )
+    p.add_argument("--visit-weights", default="", help="weights folder of a learned --visit-policy")
+    p.add_argument(
+        "--advance-prob",
+        type=float,
+        default=0.5,
+        help="probability that the visiting policy first executes 1-3 steps",
+    )
+    p.add_argument(
+        "--route-fraction",
+        default="0.45:0.75",
+        help="goal route length as a fraction of the cable, MIN:MAX (up to 0.9 puts fixtures "
+        "near the loose end, as in the paper's scenarios)",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def _fraction_range(text: str) -> tuple[float, float]:
+    try:
+        lo, hi = (float(v) for v in text.split(":", 1))
+    except ValueError:
+        raise CableRouteError(f"--route-fraction must be MIN:MAX, got {text!r}") from None
+    if not 0.0 < lo <= hi < 1.0:
+        raise CableRouteError(f"--route-fraction must satisfy 0 < MIN <= MAX < 1, got {text!r}")
+    return lo, hi
 
 
 def run_annotate(args: argparse.Namespace) -> int:
@@ -58,7 +91,16 @@ def run_annotate(args: argparse.Namespace) -> int:
 
     if args.n_stretch < 1 or args.n_route < 1 or args.workers < 1:
         raise CableRouteError("--n-stretch, --n-route and --workers must be >= 1")
-    cfg = AnnotatorConfig(n_stretch=args.n_stretch, n_route=args.n_route)
+    if not 0.0 <= args.advance_prob <= 1.0:
+        raise CableRouteError("--advance-prob must be in [0, 1]")
+    cfg = AnnotatorConfig(
+        n_stretch=args.n_stretch,
+        n_route=args.n_route,
+        advance_prob=args.advance_prob,
+        route_fraction=_fraction_range(args.route_fraction),
+        visit_policy=args.visit_policy,
+        visit_weights=str(Path(args.visit_weights).resolve()) if args.visit_weights else "",
+    )
     t0 = time.perf_counter()
     res = generate_dataset(
         args.out,
@@ -98,6 +140,23 @@ def add_train_arguments(p: argparse.ArgumentParser) -> None:
         default=1,
         help="torch CPU threads (1 is fastest on a busy 2-core machine)",
     )
+    p.add_argument(
+        "--labels",
+        choices=("rule-first", "best"),
+        default="rule-first",
+        help="label of a demonstration: the rule's action when it succeeded (default), or the "
+        "best-scoring candidate",
+    )
+    p.add_argument(
+        "--canvas-size", type=int, default=64, help="canvas side in pixels (the canvas covers 1 m)"
+    )
+    p.add_argument(
+        "--frame",
+        choices=("target", "table"),
+        default="target",
+        help="canvas frame: centred on the step's fixture and turned to the cable there "
+        "(default), or the table seen from above (the paper's image)",
+    )
     p.add_argument("--no-resume", action="store_true", help="ignore an existing checkpoint")
     p.add_argument(
         "--install", action="store_true", help="copy the final weights into cableroute/weights/"
@@ -129,6 +188,9 @@ def run_train(args: argparse.Namespace) -> int:
             resume=not args.no_resume,
             progress=not args.no_progress,
             threads=args.threads,
+            labels=args.labels,
+            size=args.canvas_size,
+            frame=args.frame,
             command=command,
         )
         err = desc["val_errors_cm"].get("all", {})

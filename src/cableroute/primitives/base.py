@@ -290,15 +290,40 @@ def clear_pick_node(
     return node
 
 
-def pick_span(inp: PrimitiveInput, kind: PrimitiveKind) -> tuple[int, int]:
+ROUTE_ROOM = 0.16
+"""m of cable a stretch leaves between its grasp and the loose end (``pick_span(...,
+leave_room=True)``): the cross/insert that follows grasps beyond the target and lifts the cable
+to its carrying height, which needs cable between the two grasps. Measured 2026-12-13 (Table I,
+heatmap): stretches 5-6 nodes (8-10 cm) from the cross/insert grasp over-stretched the cable
+by 13-15 % at paper-2's and paper-4's last fixture; the rule keeps 10 nodes (its ``2c``)."""
+
+
+ROUTE_GAP = 0.13
+"""m: with ``leave_room``, a cross/insert grasps at least this far beyond the holder along the
+cable (or at the loose end). Lifting the cable to the carrying height needs cable between the
+two grasps: paper-2, heatmap, 2026-12-13: 6 nodes (10 cm) apart over-stretched it by 14 %. 95 %
+of the annotator's cross/insert labels (prim-v7, v8, d1) lie 8 or more nodes (13 cm) beyond."""
+
+
+def pick_span(
+    inp: PrimitiveInput, kind: PrimitiveKind, leave_room: bool = False
+) -> tuple[int, int]:
     """Nodes ``lo..hi`` a pick of ``kind`` may take: a stretch holds the cable between the clamp
-    and the target (node 1 to the node before the target's nearest), a cross/insert picks it
-    beyond the holder."""
+    and the target (node 1 to the node before the target's nearest; with ``leave_room``, also
+    :data:`ROUTE_ROOM` before the loose end), a cross/insert picks it beyond the holder (with
+    ``leave_room``, :data:`ROUTE_GAP` beyond it, or at the loose end)."""
     last = inp.nodes.shape[0] - 1
     if kind == "stretch":
-        return 1, max(nearest_node(inp.nodes, inp.target_xy) - 1, 1)
+        hi = max(nearest_node(inp.nodes, inp.target_xy) - 1, 1)
+        if leave_room:
+            room = int(math.ceil(ROUTE_ROOM / max(float(inp.node_spacing), 1e-6) - 1e-9))
+            hi = max(min(hi, last - room), 1)
+        return 1, hi
     if inp.holder_xy is not None:
-        return min(nearest_node(inp.nodes, inp.holder_xy) + 1, last), last
+        gap = 1
+        if leave_room:
+            gap = max(int(math.ceil(ROUTE_GAP / max(float(inp.node_spacing), 1e-6) - 1e-9)), 1)
+        return min(nearest_node(inp.nodes, inp.holder_xy) + gap, last), last
     return 1, last
 
 

@@ -24,10 +24,12 @@ def available_policies() -> list[str]:
 def best_policy() -> str:
     """The best policy available by the latest measured evaluation (see README)."""
     avail = available_policies()
-    # measured order (README, 2026-12-13, session 3, weights v7): the rule baseline beats the
-    # learned policies in simulation (Table I 20/20 vs heatmap 5/20, random 72 vs 68 %), so it
-    # is preferred until they improve
-    for name in ("rule", "heatmap", "regression"):
+    # measured order (README, 2026-12-13, session 4, weights v9, estimated state, closed loop):
+    # the rule routes Table I 20/20 and Table II 34/35, the regression 19/20 and 34/35 and the
+    # heatmap 15/20 and 22/35; on the random benchmark the learned ones are ahead (regression
+    # 88, heatmap 84, rule 72 %). The rule stays the default for the demo until a learned
+    # policy matches it on the paper's scenarios too
+    for name in ("rule", "regression", "heatmap"):
         if name in avail:
             return name
     return "rule"

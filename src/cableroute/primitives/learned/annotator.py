@@ -8,8 +8,9 @@ One annotator seed gives two demonstrations, as in the paper's stretch-then-cros
 
 1. trial scenario ``perturb(generate_scenario(seed, ...), seed)`` (even seeds: single posts only,
    so the first step is a *cross*; odd seeds: mostly channels, so it is an *insert*); with
-   probability ``advance_prob`` the rule policy first executes 1 to ``max_advance`` planned
-   steps (re-planning after each), so that starts with cable already routed round one or more
+   probability ``advance_prob`` the visiting policy (the rule, or for DAgger-style data a
+   learned policy: ``visit_policy``) first executes 1 to ``max_advance`` planned steps
+   (re-planning after each), so that starts with cable already routed round one or more
    fixtures are represented too;
 2. **joint search**: ``n_stretch`` stretch candidates are tried from the state before the next
    planned step; after each one (robot 0 holding) ``n_route`` cross/insert candidates are tried
@@ -60,6 +61,7 @@ import json
 import math
 import time
 from dataclasses import asdict, dataclass, field
+from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -90,8 +92,9 @@ from cableroute.spatial import project_onto_cable, spatial_state
 LIFT = ExecutionConfig().lift_heights
 """Carrying height per primitive: the same as the executor's, so labels match execution."""
 
-ANNOTATOR_VERSION = 5
-"""5: carrying height 7 cm, the rule lays inserts along the channel axis, advances of up to
+ANNOTATOR_VERSION = 6
+"""6: DAgger (``visit_policy``: a learned policy executes the steps before the annotated one
+and its action is tried second), ``route_fraction`` of the generated scenarios. 5: carrying height 7 cm, the rule lays inserts along the channel axis, advances of up to
 3 steps, 2-6 fixtures per scenario. 4: joint stretch/route search, channel-axis candidates."""
 
 
@@ -103,10 +106,17 @@ class AnnotatorConfig:
         n_stretch: stretch candidates per seed (the rule action included).
         n_route: cross/insert candidates tried after each stretch candidate.
         n_fixtures: range of the number of fixtures of the generated scenarios.
+        route_fraction: the generated goal routes' length as a fraction of the cable length
+            (:func:`~cableroute.scenario_gen.generate_scenario`; up to 0.9 puts the last fixture
+            near the loose end, as in the paper's scenarios, which the default 0.75 never does).
         preset: cable preset.
         advance_prob: probability that the rule policy first executes some planned steps.
         max_advance: most steps it executes then (uniform in 1..max_advance, fewer than the
             plan has).
+        visit_policy: the policy that executes those steps: ``"rule"``, or ``"heatmap"`` /
+            ``"regression"`` for DAgger-style data (the learned policy visits the states, the
+            search labels them, and its own action is tried as the second candidate).
+        visit_weights: folder of the learned policy's weights ("" : :func:`weights_folder`).
         n_nodes: cable nodes a policy sees.
         settle_time: settling after both grippers let go, s.
         limits: over-stretching thresholds.
@@ -115,9 +125,12 @@ class AnnotatorConfig:
     n_stretch: int = 4
     n_route: int = 3
     n_fixtures: tuple[int, int] = (2, 6)
+    route_fraction: tuple[float, float] = (0.45, 0.75)
     preset: str = "rope-red"
     advance_prob: float = 0.5
     max_advance: int = 3
+    visit_policy: str = "rule"
+    visit_weights: str = ""
     n_nodes: int = 50
     settle_time: float = 0.5
     limits: Limits = field(default_factory=Limits)
@@ -126,8 +139,30 @@ class AnnotatorConfig:
         """JSON-ready dictionary."""
         d = asdict(self)
         d["n_fixtures"] = list(self.n_fixtures)
+        d["route_fraction"] = list(self.route_fraction)
         d["version"] = ANNOTATOR_VERSION
+        if self.visit_policy != "rule":
+            # from the JSON alone: loading torch here, before the worker processes fork, can
+            # deadlock them
+            from cableroute.primitives.learned.policy import load_description
+
+            desc = load_description(self.visit_policy, self.visit_weights or None)
+            d["visit_weights_sha256"] = desc.get("sha256")
         return d
+
+
+def _visitor(cfg: AnnotatorConfig):
+    """The learned policy of ``cfg.visit_policy`` (loaded once per process), or None."""
+    if cfg.visit_policy == "rule":
+        return None
+    return _load_visitor(cfg.visit_policy, cfg.visit_weights)
+
+
+@lru_cache(maxsize=4)
+def _load_visitor(name: str, folder: str):
+    from cableroute.primitives.learned.policy import load_learned_policy
+
+    return load_learned_policy(name, folder or None)
 
 
 # --------------------------------------------------------------- simulation
@@ -285,15 +320,22 @@ def _axis_candidate(inp: PrimitiveInput, kind: str, rng: np.random.Generator) ->
 
 
 def _candidates(
-    inp: PrimitiveInput, kind: str, n: int, rng: np.random.Generator
+    inp: PrimitiveInput, kind: str, n: int, rng: np.random.Generator, learned=None
 ) -> list[Candidate]:
     """Rule action first, then ``n - 1`` others (module doc): for a step into a channel every
     other one lays the cable along the channel axis, the rest are random variations of the rule.
+    With a ``learned`` policy (DAgger), its action is the second candidate.
     """
     out = []
     nodes = inp.nodes
     into_channel = inp.target_point.kind == "channel"
-    for i in range(n):
+    start = 0
+    if learned is not None and n >= 2:
+        out.append(_rule_candidate(inp, kind))
+        a = learned.act(inp, kind)
+        out.append((np.array(a.pick_xy, float), float(a.pick_yaw), np.array(a.place_xy, float)))
+        start = 2
+    for i in range(start, n):
         if i % 2 == 1 and into_channel:
             axis_cand = _axis_candidate(inp, kind, rng)
             if axis_cand is not None:
@@ -322,12 +364,25 @@ def _candidates(
     return out
 
 
+def _rule_candidate(inp: PrimitiveInput, kind: str) -> Candidate:
+    a = RulePolicy().act(inp, kind)  # type: ignore[arg-type]
+    return (
+        inp.nodes[a.pick_node, :2].copy(),
+        pick_yaw_at(inp.nodes, a.pick_node),
+        np.array(a.place_xy),
+    )
+
+
 def _scenario_for_seed(seed: int, config: AnnotatorConfig):
     from cableroute.scenario_gen import generate_scenario, perturb
 
     channel_prob = 0.0 if seed % 2 == 0 else 0.85
     base = generate_scenario(
-        seed, config.n_fixtures, channel_prob=channel_prob, preset=config.preset
+        seed,
+        config.n_fixtures,
+        channel_prob=channel_prob,
+        preset=config.preset,
+        route_fraction=tuple(config.route_fraction),
     )
     return perturb(base, seed)
 
@@ -368,7 +423,7 @@ def annotate_seed(seed: int, config: AnnotatorConfig | None = None) -> list[dict
         fresh, fresh_signs, fresh_steps = world.save_state(), signs, steps
         n_adv = int(rng.integers(1, min(len(steps) - 1, cfg.max_advance) + 1))
         for _ in range(n_adv):
-            _rule_step(world, robots, steps[0], cfg)
+            _advance_step(world, robots, steps[0], cfg)
             signs, _ = _signs(world, cfg.n_nodes)
             try:
                 steps = _plan(world, signs)
@@ -397,13 +452,13 @@ def annotate_seed(seed: int, config: AnnotatorConfig | None = None) -> list[dict
     return _joint_search(world, robots, step, cfg, rng, base)
 
 
-def _rule_step(world, robots, step: Step, cfg: AnnotatorConfig) -> None:
-    """Execute one planned step with the rule policy (to reach a later start state)."""
-    rule = RulePolicy()
-    a = rule.act(_inp(world, step, cfg, None), "stretch")
+def _advance_step(world, robots, step: Step, cfg: AnnotatorConfig) -> None:
+    """Execute one planned step with the visiting policy (to reach a later start state)."""
+    policy = _visitor(cfg) or RulePolicy()
+    a = policy.act(_inp(world, step, cfg, None), "stretch")
     if robots[0].pick(*a.pick_xy, a.pick_yaw, LIFT["stretch"]).success:
         robots[0].place(*a.place_xy)
-        b = rule.act(_inp(world, step, cfg, a.place_xy), step.primitive)
+        b = policy.act(_inp(world, step, cfg, a.place_xy), step.primitive)
         if robots[1].pick(*b.pick_xy, b.pick_yaw, LIFT[step.primitive]).success:
             robots[1].place(*b.place_xy)
     for r in (robots[1], robots[0]):
@@ -469,7 +524,10 @@ def _joint_search(world, robots, step: Step, cfg: AnnotatorConfig, rng, base) ->
     best cross/insert it enables (its own score breaks ties), and that pair is the label."""
     start = _save(world, robots)
     nodes = world.cable_nodes(cfg.n_nodes)
-    stretch_cands = _candidates(_inp(world, step, cfg, None), "stretch", cfg.n_stretch, rng)
+    learned = _visitor(cfg)
+    stretch_cands = _candidates(
+        _inp(world, step, cfg, None), "stretch", cfg.n_stretch, rng, learned
+    )
     signs_before, _ = _signs(world, cfg.n_nodes)
     stretch_out: list[Outcome] = []
     joint = np.full(len(stretch_cands), -10.0)
@@ -484,7 +542,9 @@ def _joint_search(world, robots, step: Step, cfg: AnnotatorConfig, rng, base) ->
         mid = _save(world, robots)
         holder = tuple(float(v) for v in robots[0].position[:2])
         mid_nodes = world.cable_nodes(cfg.n_nodes)
-        route_cands = _candidates(_inp(world, step, cfg, holder), step.primitive, cfg.n_route, rng)
+        route_cands = _candidates(
+            _inp(world, step, cfg, holder), step.primitive, cfg.n_route, rng, learned
+        )
         route_out = _try_all(world, robots, mid, step.primitive, step, route_cands, cfg)
         rs = np.array([r.score for r in route_out])
         best_r = int(np.argmax(rs))

@@ -16,6 +16,7 @@ rendered afterwards (:func:`~cableroute.primitives.learned.canvas.render_canvas_
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -49,21 +50,29 @@ class StateSample:
     place: NDArray[np.float64]
 
 
-def _apply(sample: StateSample, mat: NDArray[np.float64], sign_factor: int) -> StateSample:
-    def tf(p: NDArray[np.float64]) -> NDArray[np.float64]:
-        return np.asarray(p, dtype=np.float64)[..., :2] @ mat.T
-
+def map_points(
+    sample: StateSample,
+    tf: Callable[[NDArray[np.float64]], NDArray[np.float64]],
+    sign_factor: int,
+) -> StateSample:
+    """The sample with every point (nodes' x, y, fixtures, holder, labels) mapped by ``tf``
+    ((..., 2) -> (..., 2)) and the target sign multiplied by ``sign_factor`` (-1 for a map with
+    a mirror: left and right swap)."""
     nodes = np.array(sample.nodes, dtype=np.float64)
-    nodes[:, :2] = tf(nodes)
+    nodes[:, :2] = tf(nodes[:, :2])
     return replace(
         sample,
         nodes=nodes,
-        fixtures=tf(sample.fixtures),
-        holder_xy=tf(sample.holder_xy),  # NaN stays NaN
-        pick=tf(sample.pick),
-        place=tf(sample.place),
+        fixtures=tf(np.asarray(sample.fixtures, dtype=np.float64)),
+        holder_xy=tf(np.asarray(sample.holder_xy, dtype=np.float64)),  # NaN stays NaN
+        pick=tf(np.asarray(sample.pick, dtype=np.float64)),
+        place=tf(np.asarray(sample.place, dtype=np.float64)),
         target_sign=int(sign_factor * sample.target_sign),
     )
+
+
+def _apply(sample: StateSample, mat: NDArray[np.float64], sign_factor: int) -> StateSample:
+    return map_points(sample, lambda p: p[..., :2] @ mat.T, sign_factor)
 
 
 def rotate(sample: StateSample, theta: float) -> StateSample:

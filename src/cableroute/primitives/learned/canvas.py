@@ -30,6 +30,11 @@ Channels (:data:`CHANNELS`):
 9-10. ``coord_x``, ``coord_y``: the pixel centres' table coordinates divided by ``extent / 2``
    (CoordConv; lets the convolutional encoder of the regression network read positions).
 
+Frames (:data:`FRAMES`): the canvas is drawn either in the table frame (the paper's image) or
+in the step's :func:`target_frame` (the target fixture at the centre, the cable along ``+x``,
+the side to bring it to at ``+y``); the same functions draw both, fed with the points mapped
+by a :class:`CanvasFrame`.
+
 :func:`render_canvas` (from policy inputs) and :func:`render_canvas_arrays` (from the arrays a
 dataset stores) are the same code path: the first only unpacks its arguments into the second.
 """
@@ -37,6 +42,7 @@ dataset stores) are the same code path: the first only unpacks its arguments int
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -118,6 +124,65 @@ def desired_side(nodes: ArrayLike, target_xy: ArrayLike, target_sign: int) -> ND
         norm = max(np.linalg.norm(t), 1e-12)
     t = t / norm
     return -float(target_sign) * np.array([-t[1], t[0]])
+
+
+FRAMES: tuple[str, ...] = ("table", "target")
+"""Canvas frames: ``table`` (the paper's top-down image) or ``target`` (:func:`target_frame`)."""
+
+
+@dataclass(frozen=True, eq=False)
+class CanvasFrame:
+    """A rigid map (rotation, possibly with a mirror) from the table frame to the canvas's.
+
+    ``local = matrix @ (xy - origin)``; ``matrix`` is orthogonal, so the inverse is its
+    transpose. A mirror (``det(matrix) < 0``) swaps left and right, so signs are negated.
+    """
+
+    origin: NDArray[np.float64]
+    matrix: NDArray[np.float64]
+
+    @property
+    def mirrored(self) -> bool:
+        """Whether the map contains a mirror."""
+        return bool(np.linalg.det(self.matrix) < 0.0)
+
+    def to_local(self, xy: ArrayLike) -> NDArray[np.float64]:
+        """(..., 2) table points -> canvas-frame points (NaN stays NaN)."""
+        p = np.asarray(xy, dtype=np.float64)[..., :2]
+        return (p - self.origin) @ self.matrix.T
+
+    def to_table(self, xy: ArrayLike) -> NDArray[np.float64]:
+        """(..., 2) canvas-frame points -> table points."""
+        return np.asarray(xy, dtype=np.float64)[..., :2] @ self.matrix + self.origin
+
+    def sign(self, sign: int) -> int:
+        """A spatial sign seen in the canvas frame."""
+        return -int(sign) if self.mirrored else int(sign)
+
+
+def table_frame() -> CanvasFrame:
+    """The identity: the canvas is the table seen from above (the paper's image)."""
+    return CanvasFrame(np.zeros(2), np.eye(2))
+
+
+def target_frame(nodes: ArrayLike, target_xy: ArrayLike, target_sign: int) -> CanvasFrame:
+    """The frame of the step's fixture: origin on it, ``+x`` along the cable there (toward the
+    loose end), ``+y`` toward the side the cable must be brought to (:func:`desired_side`).
+
+    Every primitive acts round its target fixture, so in this frame the demonstrations of
+    different scenes line up: a cross always moves the cable toward ``+y``, a stretch holds it
+    at ``-x``. The network no longer has to learn the same action at every position, heading and
+    handedness on the table (rotations and mirrors), and its errors stop depending on them.
+    The target's sign in this frame is always -1.
+    """
+    pts = np.asarray(nodes, dtype=np.float64)[:, :2]
+    p = np.asarray(target_xy, dtype=np.float64).reshape(2)
+    u = desired_side(pts, p, int(target_sign))
+    t = np.array([u[1], -u[0]]) * float(-target_sign)  # the cable direction at the target
+    rot = np.array([[t[0], t[1]], [-t[1], t[0]]])  # t -> +x
+    local_u = rot @ u
+    mirror = np.diag([1.0, 1.0 if local_u[1] > 0 else -1.0])
+    return CanvasFrame(p.copy(), mirror @ rot)
 
 
 def _blobs(points: NDArray[np.float64], size: int, extent: float) -> NDArray[np.float32]:

@@ -45,7 +45,7 @@ after_valid_stretch ()         bool: (cross/insert) the preceding stretch was va
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -143,6 +143,39 @@ def load_demo(path: str | Path) -> Demo:
         reached=bool(data["reached"]),
         data=data,
     )
+
+
+LABEL_CHOICES: tuple[str, ...] = ("rule-first", "best")
+"""How training reads a demonstration's label from its candidates (:func:`choose_label`)."""
+
+
+def choose_label(demo: Demo, choice: str = "rule-first") -> Demo:
+    """The demonstration with its label taken from its tried candidates.
+
+    * ``"best"``: the annotator's stored label, the best-scoring candidate;
+    * ``"rule-first"``: the rule policy's action (candidate 0) whenever it succeeded in the
+      simulator (score >= 0), the best candidate otherwise. Many candidates succeed and their
+      scores differ by millimetres (median 0.6 mm of margin for a cross, measured on prim-v7/v8),
+      so the best one is close to a random draw among them: 21-37 % of the stored labels are the
+      rule's action although it succeeded in 85-92 % of the demonstrations. A network cannot
+      learn that draw; it learns the blurred mean of it. ``rule-first`` keeps the label a
+      function of the state, and the annotator's search still corrects the rule where it fails.
+
+    Raises:
+        PrimitiveError: unknown ``choice``.
+    """
+    if choice not in LABEL_CHOICES:
+        raise PrimitiveError(f"unknown label choice {choice!r}; use one of {LABEL_CHOICES}")
+    cands = demo.data.get("candidates")
+    scores = demo.data.get("candidate_scores")
+    if choice == "best" or cands is None or scores is None or len(scores) == 0:
+        return demo
+    if float(scores[0]) < 0.0:
+        return demo
+    first = np.asarray(cands[0], dtype=np.float64)
+    pick, place = first[0:2], first[2:4]
+    node = int(np.argmin(np.linalg.norm(demo.nodes[:, :2] - pick, axis=1)))
+    return replace(demo, pick=pick, place=place, pick_node=node, score=float(scores[0]))
 
 
 def write_meta(folder: str | Path, meta: dict[str, Any]) -> Path:

@@ -6,16 +6,21 @@ synthesized canvas (:func:`~cableroute.primitives.learned.canvas.render_canvas`)
 predicts a pick and a place point in the table frame, the pick is snapped to the nearest cable
 node (``pick_node``, ``pick_yaw`` from :func:`~cableroute.primitives.base.pick_yaw_at`); for a
 cross/insert while robot 0 holds, a pick at or before the held node is moved one node past it
-(as the rule policy does: picking between the clamp and the holder cannot route the cable).
+(picking between the clamp and the holder cannot route the cable), and at least 13 cm past it.
 Pick and place are kept clear of the posts as the rule's are
 (:func:`~cableroute.primitives.base.clear_pick_node`,
 :func:`~cableroute.primitives.base.keep_clear`; an insert's own channel excepted), and a stretch's
 place is bounded by the taut path round the posts the held span touches, as the rule's
 (:func:`~cableroute.primitives.reach.bound_stretch`, 90 % of the cable length).
 
+The pick is moved into ``pick_span(inp, kind, leave_room=True)`` (``info["moved_into_span"]``
+when it moved): a stretch leaves :data:`~cableroute.primitives.base.ROUTE_ROOM` (16 cm) of cable
+before the loose end for the cross/insert grasp that follows, and a cross/insert grasps at least
+:data:`~cableroute.primitives.base.ROUTE_GAP` (13 cm) beyond the holder (or at the loose end).
+
 The heatmap's pick is the argmax over the pick map's pixels on the part of the cable the
-primitive may grasp (:func:`pick_span`: a stretch between the clamp and the target, a
-cross/insert beyond the holder; dilated by one pixel; ``pick_on_cable=False``: the whole map, as
+primitive may grasp (:func:`pick_span` with ``leave_room``: a stretch between the clamp and the
+target and 16 cm before the loose end, a cross/insert beyond the holder; dilated by one pixel; ``pick_on_cable=False``: the whole map, as
 the paper): a grasp can only land on the cable, and a stretch beyond its fixture is no stretch.
 
 Far-off prediction (the paper's failure mode C): ``far_off=True`` when the predicted pick (for the
@@ -23,8 +28,16 @@ heatmap: the whole map's argmax) lies more than ``max_pick_distance`` (3 cm) fro
 map is flat, i.e. its peak pixel probability is below ``min_peak``. ``info`` records the peak
 probabilities, the entropies and the pick's distance to the cable.
 
+The canvas is drawn in the frame the weights were trained in (their description's
+``canvas.frame``): ``target`` (the step's fixture at the centre, the cable along ``+x``, the
+side to bring it to at ``+y``; :func:`~cableroute.primitives.learned.canvas.target_frame`) or
+``table`` (the paper's top-down image; weights without the key). Predictions are mapped back to
+the table frame before they are snapped and checked.
+
 Shipped weights: ``cableroute/weights/{heatmap,regression}.{pt,json}``, found with
-``importlib.resources`` and checked against the SHA-256 in the JSON before loading.
+``importlib.resources`` and checked against the SHA-256 in the JSON before loading. The
+environment variable :data:`WEIGHTS_ENV` (``CABLEROUTE_WEIGHTS``) names another folder to load
+them from (``cableroute eval --weights DIR`` sets it, so worker processes see it too).
 """
 
 from __future__ import annotations
@@ -51,10 +64,17 @@ from cableroute.primitives.base import (
     pick_yaw_at,
     robot_for,
 )
-from cableroute.primitives.learned.canvas import render_canvas
+from cableroute.primitives.learned.canvas import (
+    CanvasFrame,
+    render_canvas_arrays,
+    table_frame,
+    target_frame,
+)
 from cableroute.primitives.reach import bound_stretch
 
 LEARNED_NAMES = ("heatmap", "regression")
+WEIGHTS_ENV = "CABLEROUTE_WEIGHTS"
+"""Environment variable: a folder of weights that replaces the shipped ones."""
 WEIGHTS_FORMAT_VERSION = 1
 
 
@@ -70,6 +90,7 @@ class _LearnedPolicy:
         canvas = description.get("canvas", {})
         self.size = int(canvas.get("size", 64))
         self.extent = float(canvas.get("extent", 1.0))
+        self.frame_kind = str(canvas.get("frame", "table"))
         far = description.get("far_off", {})
         self.min_peak = float(far.get("min_peak", 0.01))
         self.max_pick_distance = float(far.get("max_pick_distance", 0.03))
@@ -77,15 +98,29 @@ class _LearnedPolicy:
     def __repr__(self) -> str:
         return f"{type(self).__name__}(size={self.size}, extent={self.extent})"
 
-    def canvas(self, inp: PrimitiveInput, kind: PrimitiveKind) -> np.ndarray:
-        """(C, H, W) canvas of a policy input."""
-        return render_canvas(
-            inp.nodes,
-            inp.fixtures,
-            inp.fixture_points,
-            inp.step,
+    def frame(self, inp: PrimitiveInput) -> CanvasFrame:
+        """The canvas frame of an input: the table, or the step's target frame
+        (:func:`~cableroute.primitives.learned.canvas.target_frame`), as the weights were
+        trained (``canvas.frame`` of their description; ``table`` when absent)."""
+        if self.frame_kind == "target":
+            return target_frame(inp.nodes, inp.target_xy, int(inp.step.target_sign))
+        return table_frame()
+
+    def canvas(
+        self, inp: PrimitiveInput, kind: PrimitiveKind, frame: CanvasFrame | None = None
+    ) -> np.ndarray:
+        """(C, H, W) canvas of a policy input, drawn in ``frame`` (default :meth:`frame`)."""
+        f = self.frame(inp) if frame is None else frame
+        nodes = np.array(inp.nodes, dtype=float)
+        nodes[:, :2] = f.to_local(nodes)
+        holder = None if inp.holder_xy is None else f.to_local(np.asarray(inp.holder_xy, float))
+        return render_canvas_arrays(
+            nodes,
+            f.to_local(inp.fixtures),
+            int(inp.step.fixture_index),
+            f.sign(int(inp.step.target_sign)),
             kind,
-            inp.holder_xy,
+            holder,
             size=self.size,
             extent=self.extent,
         )
@@ -103,16 +138,18 @@ class _LearnedPolicy:
             self._torch.set_num_threads(threads)
 
     def _decode(
-        self, out: Any, canvas: np.ndarray, inp: PrimitiveInput, kind: PrimitiveKind
+        self, out: Any, inp: PrimitiveInput, kind: PrimitiveKind, frame: CanvasFrame
     ) -> tuple[np.ndarray, np.ndarray, dict[str, Any], bool]:
+        """Pick and place (table frame), info and the flat-map flag from the network output."""
         raise NotImplementedError
 
     def act(self, inp: PrimitiveInput, kind: PrimitiveKind) -> PrimitiveAction:
         """Pick and place for ``kind`` serving ``inp.step`` (module doc)."""
         if kind not in PRIMITIVE_KINDS:
             raise PrimitiveError(f"unknown primitive kind {kind!r}; use one of {PRIMITIVE_KINDS}")
-        canvas = self.canvas(inp, kind)
-        pick, place, info, flat = self._decode(self._forward(canvas), canvas, inp, kind)
+        frame = self.frame(inp)
+        out = self._forward(self.canvas(inp, kind, frame))
+        pick, place, info, flat = self._decode(out, inp, kind, frame)
         raw = info.get("raw_pick")
         return self.action_from_points(
             inp, kind, pick, place, info, flat, far_check=None if raw is None else np.array(raw)
@@ -139,18 +176,11 @@ class _LearnedPolicy:
         probe = np.asarray(pick if far_check is None else far_check, float)
         dist = float(project_onto_cable(nodes, probe[None]).distance[0])
         j = nearest_node(nodes, pick)
-        if kind != "stretch" and inp.holder_xy is not None:
-            held = nearest_node(nodes, inp.holder_xy)
-            if j <= held:
-                j = min(held + 1, nodes.shape[0] - 1)
-                info["moved_past_holder"] = held
-        j = max(j, 1)
-        lo = (
-            1
-            if kind == "stretch" or inp.holder_xy is None
-            else nearest_node(nodes, inp.holder_xy) + 1
-        )
-        clear = clear_pick_node(nodes, inp.fixtures, j, min(lo, j))
+        lo, hi = pick_span(inp, kind, leave_room=True)
+        if not lo <= j <= hi:
+            info["moved_into_span"] = j  # too near the holder or the loose end (module doc)
+            j = int(np.clip(j, lo, hi))
+        clear = clear_pick_node(nodes, inp.fixtures, j, lo, hi)
         if clear != j:
             info["pick_moved_off_post"] = j
             j = clear
@@ -197,13 +227,13 @@ class HeatmapPolicy(_LearnedPolicy):
         super().__init__(net, description)
         self.pick_on_cable = bool(pick_on_cable)
 
-    def _decode(self, out, canvas, inp, kind):
+    def _decode(self, out, inp, kind, frame):
         from cableroute.primitives.learned.train import decode_heatmaps
 
         mask = None
         if self.pick_on_cable:
-            lo, hi = pick_span(inp, kind)
-            mask = span_mask(inp.nodes, lo, hi, self.size, self.extent)
+            lo, hi = pick_span(inp, kind, leave_room=True)
+            mask = span_mask(frame.to_local(inp.nodes), lo, hi, self.size, self.extent)
         d = decode_heatmaps(out, self.size, self.extent, pick_mask=mask)
         flat = bool(np.min(d.peak) < self.min_peak)
         info = {
@@ -213,8 +243,9 @@ class HeatmapPolicy(_LearnedPolicy):
             "place_entropy": float(d.entropy[1]),
         }
         if d.raw_pick is not None:
-            info["raw_pick"] = [float(d.raw_pick[0]), float(d.raw_pick[1])]
-        return d.pick, d.place, info, flat
+            raw = frame.to_table(d.raw_pick)
+            info["raw_pick"] = [float(raw[0]), float(raw[1])]
+        return frame.to_table(d.pick), frame.to_table(d.place), info, flat
 
 
 class RegressionPolicy(_LearnedPolicy):
@@ -227,11 +258,11 @@ class RegressionPolicy(_LearnedPolicy):
 
     name = "regression"
 
-    def _decode(self, out, canvas, inp, kind):
+    def _decode(self, out, inp, kind, frame):
         from cableroute.primitives.learned.train import decode_regression
 
         pick, place = decode_regression(out, self.extent)
-        return pick, place, {}, False
+        return frame.to_table(pick), frame.to_table(place), {}, False
 
 
 def span_mask(nodes: np.ndarray, lo: int, hi: int, size: int, extent: float) -> np.ndarray | None:
@@ -256,15 +287,22 @@ def span_mask(nodes: np.ndarray, lo: int, hi: int, size: int, extent: float) -> 
     return binary_dilation(mask, iterations=1)
 
 
-def _weights_dir():
-    return resources.files("cableroute") / "weights"
+def weights_folder() -> Path:
+    """Where learned weights are loaded from: ``$CABLEROUTE_WEIGHTS`` or the shipped folder."""
+    import os
+
+    override = os.environ.get(WEIGHTS_ENV)
+    if override:
+        return Path(override)
+    return Path(str(resources.files("cableroute") / "weights"))
 
 
 def load_description(name: str, folder: str | Path | None = None) -> dict[str, Any]:
-    """The JSON description of the weights called ``name`` (shipped, or in ``folder``)."""
+    """The JSON description of the weights called ``name`` (in ``folder``, default
+    :func:`weights_folder`)."""
     if name not in LEARNED_NAMES:
         raise PrimitiveError(f"unknown learned policy {name!r}; use one of {LEARNED_NAMES}")
-    base = Path(folder) if folder is not None else _weights_dir()
+    base = Path(folder) if folder is not None else weights_folder()
     js = base / f"{name}.json"
     if not js.is_file():
         raise PrimitiveError(
@@ -287,13 +325,14 @@ def load_learned_policy(
 
     Args:
         name: ``"heatmap"`` or ``"regression"``.
-        folder: a folder holding ``<name>.pt`` and ``<name>.json`` (default: the shipped ones).
+        folder: a folder holding ``<name>.pt`` and ``<name>.json`` (default:
+            :func:`weights_folder`).
 
     Raises:
         PrimitiveError: unknown name, weights missing, or their hash does not match.
     """
     desc = load_description(name, folder)
-    base = Path(folder) if folder is not None else _weights_dir()
+    base = Path(folder) if folder is not None else weights_folder()
     pt = base / desc.get("weights_file", f"{name}.pt")
     if not pt.is_file():
         raise PrimitiveError(f"{name} weights file {pt} is missing; retrain or use --policy rule")

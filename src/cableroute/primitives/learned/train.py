@@ -34,16 +34,31 @@ from torch import nn
 
 from cableroute.checksums import sha256_file  # noqa: F401  (re-exported)
 from cableroute.errors import PrimitiveError
-from cableroute.primitives.learned.augment import AugmentConfig, StateSample, random_augment
+from cableroute.primitives.learned.augment import (
+    AugmentConfig,
+    StateSample,
+    map_points,
+    random_augment,
+)
 from cableroute.primitives.learned.canvas import (
     CHANNELS,
     DEFAULT_EXTENT,
     DEFAULT_SIZE,
+    FRAMES,
+    CanvasFrame,
     pixel_to_table,
     render_canvas_arrays,
+    table_frame,
     table_to_pixel,
+    target_frame,
 )
-from cableroute.primitives.learned.dataset import Demo, load_dataset, read_meta
+from cableroute.primitives.learned.dataset import (
+    LABEL_CHOICES,
+    Demo,
+    choose_label,
+    load_dataset,
+    read_meta,
+)
 from cableroute.primitives.learned.models import build_model
 
 WEIGHTS_FORMAT_VERSION = 1
@@ -69,6 +84,22 @@ def demo_to_sample(demo: Demo) -> StateSample:
         pick=demo.pick,
         place=demo.place,
     )
+
+
+def sample_frame(sample: StateSample, frame: str) -> CanvasFrame:
+    """The canvas frame of a sample: ``"table"`` or ``"target"``
+    (:func:`~cableroute.primitives.learned.canvas.target_frame`)."""
+    if frame == "table":
+        return table_frame()
+    if frame == "target":
+        target = np.asarray(sample.fixtures, dtype=np.float64)[int(sample.target_index)]
+        return target_frame(sample.nodes, target, int(sample.target_sign))
+    raise PrimitiveError(f"unknown canvas frame {frame!r}; use one of {FRAMES}")
+
+
+def localize(sample: StateSample, frame: CanvasFrame) -> StateSample:
+    """The sample (state and labels) expressed in ``frame``."""
+    return map_points(sample, frame.to_local, -1 if frame.mirrored else 1)
 
 
 def sample_canvas(
@@ -193,6 +224,8 @@ class TrainConfig:
     size: int = DEFAULT_SIZE
     extent: float = DEFAULT_EXTENT
     threads: int = 1
+    labels: str = "rule-first"
+    frame: str = "target"
 
 
 def split_seeds(seeds: list[int], fraction: float, seed: int) -> set[int]:
@@ -204,6 +237,8 @@ def split_seeds(seeds: list[int], fraction: float, seed: int) -> set[int]:
 
 
 def _batch(samples: list[StateSample], cfg: TrainConfig) -> tuple[torch.Tensor, torch.Tensor]:
+    """Canvases and labels of samples, both in the configured canvas frame."""
+    samples = [localize(s, sample_frame(s, cfg.frame)) for s in samples]
     x = np.stack([sample_canvas(s, cfg.size, cfg.extent) for s in samples])
     if cfg.model == "heatmap":
         y = np.stack(
@@ -234,21 +269,23 @@ def _loss(model: nn.Module, x: torch.Tensor, y: torch.Tensor, cfg: TrainConfig) 
 def predict(
     model: nn.Module, samples: list[StateSample], cfg: TrainConfig
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """(M, 2) pick and (M, 2) place predictions of a model, m."""
+    """(M, 2) pick and (M, 2) place predictions of a model, table frame, m."""
     model.eval()
     picks, places = [], []
     with torch.no_grad():
         for i in range(0, len(samples), 64):
-            x, _ = _batch(samples[i : i + 64], cfg)
+            chunk = samples[i : i + 64]
+            x, _ = _batch(chunk, cfg)
             out = model(x)
-            for o in out:
+            for o, s in zip(out, chunk, strict=True):
                 if cfg.model == "heatmap":
                     d = decode_heatmaps(o, cfg.size, cfg.extent)
                     pk, pl = d.pick, d.place
                 else:
                     pk, pl = decode_regression(o, cfg.extent)
-                picks.append(pk)
-                places.append(pl)
+                frame = sample_frame(s, cfg.frame)
+                picks.append(frame.to_table(pk))
+                places.append(frame.to_table(pl))
     return np.array(picks).reshape(-1, 2), np.array(places).reshape(-1, 2)
 
 
@@ -315,6 +352,9 @@ def train_primitives(
     resume: bool = True,
     progress: bool = True,
     threads: int = 1,
+    labels: str = "rule-first",
+    size: int = DEFAULT_SIZE,
+    frame: str = "target",
     command: str | None = None,
 ) -> dict[str, Any]:
     """Train one primitive network on a demonstration folder (module doc).
@@ -329,6 +369,9 @@ def train_primitives(
         resume: continue from ``out_dir/checkpoint.pt`` when its config matches.
         progress: tqdm progress bar.
         threads: torch CPU threads.
+        labels: which candidate is the label (:func:`~cableroute.primitives.learned.dataset.choose_label`).
+        size: canvas side, px (a multiple of 4; the canvas always covers ``DEFAULT_EXTENT``).
+        frame: canvas frame, ``"target"`` (default) or ``"table"`` (:func:`sample_frame`).
         command: the command line to record (default ``sys.argv``).
 
     Returns:
@@ -342,11 +385,26 @@ def train_primitives(
     if model not in MODEL_KWARGS:
         raise PrimitiveError(f"unknown model {model!r}; use heatmap or regression")
     lr = DEFAULT_LR[model] if lr is None else float(lr)
+    if labels not in LABEL_CHOICES:
+        raise PrimitiveError(f"unknown label choice {labels!r}; use one of {LABEL_CHOICES}")
     cfg = TrainConfig(
-        model=model, epochs=epochs, batch_size=batch_size, lr=lr, seed=seed, threads=threads
+        model=model,
+        epochs=epochs,
+        batch_size=batch_size,
+        lr=lr,
+        seed=seed,
+        threads=threads,
+        labels=labels,
+        size=int(size),
+        frame=frame,
     )
+    if frame not in FRAMES:
+        raise PrimitiveError(f"unknown canvas frame {frame!r}; use one of {FRAMES}")
+    if cfg.size < 16 or cfg.size % 4:
+        raise PrimitiveError(f"canvas size must be a multiple of 4 and >= 16, got {size}")
     torch.set_num_threads(max(1, threads))
     demos, metas = load_training_demos(data_dir)
+    demos = [choose_label(d, labels) for d in demos]
     if len(demos) < 2:
         raise PrimitiveError(f"{data_dir}: {len(demos)} valid demonstrations; need at least 2")
     val_seeds = split_seeds([d.seed for d in demos], cfg.val_fraction, seed)
@@ -413,7 +471,12 @@ def train_primitives(
         "architecture": model,
         "model_kwargs": MODEL_KWARGS[model],
         "in_channels": len(CHANNELS),
-        "canvas": {"size": cfg.size, "extent": cfg.extent, "channels": list(CHANNELS)},
+        "canvas": {
+            "size": cfg.size,
+            "extent": cfg.extent,
+            "channels": list(CHANNELS),
+            "frame": cfg.frame,
+        },
         "train_config": asdict(cfg),
         "data": {
             "folders": [
