@@ -12,7 +12,7 @@ prints per policy (heatmap, regression, rule) and primitive:
 
 Usage::
 
-    .venv/bin/python benchmarks/primitives.py --data /work/data/prim-v4 [--max-sim 60]
+    .venv/bin/python benchmarks/primitives.py --data /work/data/prim-v7 /work/data/prim-d2 [--max-sim 60]
 
 The last line is ``name=value`` pairs with the headline figures.
 """
@@ -28,7 +28,7 @@ import numpy as np
 from cableroute.planning import Step
 from cableroute.primitives.base import PrimitiveInput
 from cableroute.primitives.learned.annotator import replay_demo
-from cableroute.primitives.learned.dataset import load_dataset
+from cableroute.primitives.learned.dataset import choose_label, load_dataset
 from cableroute.primitives.learned.policy import load_description, load_learned_policy
 from cableroute.primitives.rule import RulePolicy
 from cableroute.scenario import scenario_from_dict
@@ -56,7 +56,16 @@ def demo_input(demo) -> PrimitiveInput:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument(
-        "--data", required=True, help="dataset folder (the one the weights were trained on)"
+        "--data",
+        required=True,
+        nargs="+",
+        help="dataset folder(s) (those the weights were trained on)",
+    )
+    ap.add_argument(
+        "--labels",
+        default="rule-first",
+        choices=("rule-first", "best"),
+        help="which candidate counts as the label (as in training)",
     )
     ap.add_argument(
         "--max-sim", type=int, default=60, help="held-out demonstrations replayed in simulation"
@@ -64,7 +73,12 @@ def main() -> None:
     args = ap.parse_args()
 
     val_seeds = set(load_description("heatmap")["data"]["val_seeds"])
-    demos = [d for d in load_dataset(args.data) if d.seed in val_seeds]
+    demos = [
+        choose_label(d, args.labels)
+        for folder in args.data
+        for d in load_dataset(folder)
+        if d.seed in val_seeds
+    ]
     policies = {
         "heatmap": load_learned_policy("heatmap"),
         "regression": load_learned_policy("regression"),
