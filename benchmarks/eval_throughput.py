@@ -23,7 +23,10 @@ def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--trials", type=int, default=2, help="seeds per scenario (default 2)")
     p.add_argument("--policy", default="rule")
+    p.add_argument("--quick", action="store_true", help="one seed per scenario (make bench)")
     args = p.parse_args()
+    if args.quick:
+        args.trials = 1
     specs = throughput_specs(policy=args.policy, trials=args.trials)
     rates = measure_throughput((1, 2), specs=specs)
     print(f"cores: {os.cpu_count()}, episodes per run: {len(specs)} ({args.policy} policy)")

@@ -57,9 +57,13 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument(
         "--data",
-        required=True,
         nargs="+",
-        help="dataset folder(s) (those the weights were trained on)",
+        default=None,
+        help="dataset folder(s) (those the weights were trained on); without it the benchmark "
+        "is skipped (the demonstrations are not shipped)",
+    )
+    ap.add_argument(
+        "--quick", action="store_true", help="30 demonstrations, 10 replays (make bench)"
     )
     ap.add_argument(
         "--labels",
@@ -71,6 +75,15 @@ def main() -> None:
         "--max-sim", type=int, default=60, help="held-out demonstrations replayed in simulation"
     )
     args = ap.parse_args()
+    if not args.data:
+        print(
+            "benchmarks/primitives.py: skipped, it needs --data FOLDER ... (demonstrations written "
+            "by `cableroute annotate`; docs/primitives.md)"
+        )
+        print("skipped=1")
+        return
+    if args.quick:
+        args.max_sim = min(args.max_sim, 10)
 
     val_seeds = set(load_description("heatmap")["data"]["val_seeds"])
     demos = [
@@ -79,6 +92,8 @@ def main() -> None:
         for d in load_dataset(folder)
         if d.seed in val_seeds
     ]
+    if args.quick:
+        demos = demos[:30]
     policies = {
         "heatmap": load_learned_policy("heatmap"),
         "regression": load_learned_policy("regression"),

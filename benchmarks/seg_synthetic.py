@@ -42,7 +42,16 @@ def main() -> None:
         "--threads", type=int, default=1, help="torch threads (1 is faster on a busy CPU)"
     )
     ap.add_argument("--out", type=Path, default=Path("runs/seg_bench"))
+    ap.add_argument(
+        "--quick",
+        action="store_true",
+        help="40 small frames, 1 epoch, 2 test frames per colour, own --out (make bench)",
+    )
     args = ap.parse_args()
+    if args.quick:
+        args.frames, args.epochs, args.test_frames = 40, 1, 2
+        args.image_size = (120, 160)
+        args.out = Path("runs/seg_bench_quick")
 
     data = args.out / "data"
     t0 = time.perf_counter()

@@ -56,7 +56,17 @@ def main(argv: list[str] | None = None) -> int:
     )
     p.add_argument("--fps-frames", type=int, default=20, help="frames timed per segmenter")
     p.add_argument("--json", type=Path, default=None, help="also write the figures here")
+    p.add_argument(
+        "--quick",
+        action="store_true",
+        help="a small evaluation set of its own (1 clip x 2 frames per preset), 5 timed frames "
+        "(make bench)",
+    )
     args = p.parse_args(argv)
+    if args.quick:
+        args.eval = Path("runs/seg_eval_quick")
+        args.make_eval, args.clips, args.frames_per_clip = True, 1, 2
+        args.fps_frames = 5
 
     import torch
 

@@ -270,7 +270,12 @@ def main() -> None:
     ap.add_argument(
         "--anchors", action="store_true", help="also run the tracker with the grippers' anchors"
     )
+    ap.add_argument(
+        "--quick", action="store_true", help="40 frames, pycpd capped at 20 iterations (make bench)"
+    )
     args = ap.parse_args()
+    if args.quick:
+        args.frames, args.pycpd_max_iter = min(args.frames, 40), min(args.pycpd_max_iter, 20)
     threads = (
         os.environ.get("OPENBLAS_NUM_THREADS") or os.environ.get("OMP_NUM_THREADS") or "default"
     )
