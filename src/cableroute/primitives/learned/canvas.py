@@ -185,6 +185,15 @@ def target_frame(nodes: ArrayLike, target_xy: ArrayLike, target_sign: int) -> Ca
     return CanvasFrame(p.copy(), mirror @ rot)
 
 
+def make_frame(frame: str, nodes: ArrayLike, target_xy: ArrayLike, target_sign: int) -> CanvasFrame:
+    """The canvas frame called ``frame`` (:data:`FRAMES`) of one primitive's input."""
+    if frame == "table":
+        return table_frame()
+    if frame == "target":
+        return target_frame(nodes, target_xy, target_sign)
+    raise PrimitiveError(f"unknown canvas frame {frame!r}; use one of {FRAMES}")
+
+
 def _blobs(points: NDArray[np.float64], size: int, extent: float) -> NDArray[np.float32]:
     out = np.zeros((size, size), dtype=np.float32)
     if points.size == 0:

@@ -3,7 +3,7 @@
 :class:`HeatmapPolicy` and :class:`RegressionPolicy` implement the
 :class:`~cableroute.primitives.base.Policy` protocol: the input state is drawn as the
 synthesized canvas (:func:`~cableroute.primitives.learned.canvas.render_canvas`), the network
-predicts a pick and a place point in the table frame, the pick is snapped to the nearest cable
+predicts a pick and a place point (in the canvas frame, mapped back to the table), the pick is snapped to the nearest cable
 node (``pick_node``, ``pick_yaw`` from :func:`~cableroute.primitives.base.pick_yaw_at`); for a
 cross/insert while robot 0 holds, a pick at or before the held node is moved one node past it
 (picking between the clamp and the holder cannot route the cable), and at least 13 cm past it.
@@ -66,9 +66,8 @@ from cableroute.primitives.base import (
 )
 from cableroute.primitives.learned.canvas import (
     CanvasFrame,
+    make_frame,
     render_canvas_arrays,
-    table_frame,
-    target_frame,
 )
 from cableroute.primitives.reach import bound_stretch
 
@@ -102,9 +101,7 @@ class _LearnedPolicy:
         """The canvas frame of an input: the table, or the step's target frame
         (:func:`~cableroute.primitives.learned.canvas.target_frame`), as the weights were
         trained (``canvas.frame`` of their description; ``table`` when absent)."""
-        if self.frame_kind == "target":
-            return target_frame(inp.nodes, inp.target_xy, int(inp.step.target_sign))
-        return table_frame()
+        return make_frame(self.frame_kind, inp.nodes, inp.target_xy, int(inp.step.target_sign))
 
     def canvas(
         self, inp: PrimitiveInput, kind: PrimitiveKind, frame: CanvasFrame | None = None

@@ -46,11 +46,10 @@ from cableroute.primitives.learned.canvas import (
     DEFAULT_SIZE,
     FRAMES,
     CanvasFrame,
+    make_frame,
     pixel_to_table,
     render_canvas_arrays,
-    table_frame,
     table_to_pixel,
-    target_frame,
 )
 from cableroute.primitives.learned.dataset import (
     LABEL_CHOICES,
@@ -89,12 +88,8 @@ def demo_to_sample(demo: Demo) -> StateSample:
 def sample_frame(sample: StateSample, frame: str) -> CanvasFrame:
     """The canvas frame of a sample: ``"table"`` or ``"target"``
     (:func:`~cableroute.primitives.learned.canvas.target_frame`)."""
-    if frame == "table":
-        return table_frame()
-    if frame == "target":
-        target = np.asarray(sample.fixtures, dtype=np.float64)[int(sample.target_index)]
-        return target_frame(sample.nodes, target, int(sample.target_sign))
-    raise PrimitiveError(f"unknown canvas frame {frame!r}; use one of {FRAMES}")
+    target = np.asarray(sample.fixtures, dtype=np.float64)[int(sample.target_index)]
+    return make_frame(frame, sample.nodes, target, int(sample.target_sign))
 
 
 def localize(sample: StateSample, frame: CanvasFrame) -> StateSample:
