@@ -115,6 +115,21 @@ def test_step_that_also_flips_another_fixture_is_a_failure():
     assert mode == "B" and "also flipped B" in why
 
 
+def test_a_trial_fails_with_its_over_stretching_step_else_its_last_failed_step():
+    from cableroute.execution import StepRecord, decisive_failure
+
+    def step(mode):
+        return StepRecord(step={}, failure_mode=mode, detail=str(mode))
+
+    # closed loop: a disturbance re-planned round, then an over-stretch ends the trial
+    assert decisive_failure([step("B"), step("A")]).failure_mode == "A"
+    # retries spent: the last failure decides
+    assert decisive_failure([step("C"), step(None), step("B")]).failure_mode == "B"
+    assert decisive_failure([step("D")]).failure_mode == "D"
+    assert decisive_failure([step(None)]) is None
+    assert decisive_failure([]) is None
+
+
 def test_reach_guard_pulls_an_unreachable_place_back_and_records_it():
     from cableroute.primitives.base import PrimitiveAction, PrimitiveInput
 

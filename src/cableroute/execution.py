@@ -421,10 +421,10 @@ class Executor:
                 s.failure_mode == "A" for s in record.steps
             )
         if not record.success and record.failure_mode is None:
-            failed = [s for s in record.steps if s.failure_mode]
-            if failed:
-                record.failure_mode = failed[0].failure_mode
-                record.failure_detail = failed[0].detail
+            failed = decisive_failure(record.steps)
+            if failed is not None:
+                record.failure_mode = failed.failure_mode
+                record.failure_detail = failed.detail
             elif record.error:
                 record.failure_detail = record.error
             elif record.steps:
@@ -463,3 +463,21 @@ class Executor:
             state = np.array(rec.observed_after, dtype=np.int8)
             plan = self.plan(state)
             record.replans += 1
+
+
+def decisive_index(modes: Sequence[str | None]) -> int | None:
+    """Index of the failed step that decides a failed trial's mode, from the steps' failure
+    modes: the over-stretching step (it ends the trial), otherwise the last failed step (open
+    loop: the only one; closed loop: the one that left the retry budget spent, earlier
+    failures having been re-planned round). None if no step failed."""
+    failed = [i for i, m in enumerate(modes) if m]
+    over = [i for i in failed if modes[i] == "A"]
+    if over:
+        return over[0]
+    return failed[-1] if failed else None
+
+
+def decisive_failure(steps: Sequence[StepRecord]) -> StepRecord | None:
+    """The step of :func:`decisive_index` among ``steps``, or None."""
+    i = decisive_index([s.failure_mode for s in steps])
+    return None if i is None else steps[i]

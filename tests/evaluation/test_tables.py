@@ -290,3 +290,21 @@ def test_zero_trials_is_refused_not_replaced_by_the_default():
     for suite in ("table1", "table2", "random"):
         with pytest.raises(CableRouteError, match="--trials must be >= 1"):
             build_suite(suite, trials=0)
+
+
+def test_a_failed_trial_counts_under_its_deciding_step():
+    from cableroute.evaluation.tables import outcome
+
+    def rec(first, modes):
+        return {
+            "record": {
+                "success": False,
+                "failure_mode": first,
+                "steps": [{"failure_mode": m} for m in modes],
+            }
+        }
+
+    # an old record: mode of the first failed step stored, a later step over-stretched
+    assert outcome(rec("B", ["B", "A"])) == "A"
+    assert outcome(rec("C", ["C", None, "B"])) == "B"
+    assert outcome(rec("D", [])) == "D"  # no steps kept: the stored mode

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from cableroute.evaluation.trials import PAPER_POLICIES, PAPER_SCENARIOS
+from cableroute.execution import decisive_index
 
 FAILURE_KEYS = ("A", "B", "C", "D")
 Z95 = 1.959963984540054
@@ -148,6 +149,10 @@ def outcome(row: dict[str, Any]) -> str:
     if rec.get("success"):
         return "success"
     mode = rec.get("failure_mode")
+    steps = rec.get("steps") or []
+    i = decisive_index([s.get("failure_mode") for s in steps])
+    if i is not None:  # records written before session 5 kept the first failed step's mode
+        mode = steps[i].get("failure_mode")
     return mode if mode in FAILURE_KEYS else "other"
 
 

@@ -302,7 +302,7 @@ PROTOCOLS = {
         "Paper Table I: scenarios paper-1..4 (three single/channel fixtures each), the red rope, "
         "rule-based / regression / heatmap primitives, 5 seeded trials each, open-loop execution of "
         "the initial plan; a trial succeeds if the final ground-truth spatial state equals the goal "
-        "and no step over-stretched the cable. Failure mode of a trial: that of its first failed step."
+        "and no step over-stretched the cable. Failure mode of a trial: that of its over-stretching step, else of its last failed step."
     ),
     "table2": (
         "Paper Table II: scenario paper-1 with the 7 cable presets, heatmap primitives, estimated "
