@@ -150,3 +150,16 @@ def test_reach_guard_pulls_an_unreachable_place_back_and_records_it():
     near = PrimitiveAction("stretch", 0, tuple(nodes[30, :2]), 0.0, (-0.2, 0.02), 30, True)
     assert not ex.guard_reach(near, inp).info["reach"]["clamped"]
     assert ex.guard_reach(near, inp).place_xy == near.place_xy
+
+
+def test_video_overlay_shows_the_step_being_run_not_the_initial_plan():
+    from cableroute.evaluation.episode import StepOverlay
+
+    sc = straight_scenario(FixtureSpec("A", "single", (0.0, 0.05), (1,)))
+    step = plan_route([-1], sc.goal_signs(), sc.fixture_points()).steps[0]
+    overlay = StepOverlay("rule")
+    assert overlay.line == "initial state"
+    overlay.start(step, 4)  # a retry: the re-planned step is index 0, the episode's 4th step
+    assert overlay.line == "step 4, stretch + cross  A  right -> left"
+    frame = np.zeros((40, 300, 3), np.uint8)
+    assert overlay(frame).max() == 255  # the text's white outline was drawn

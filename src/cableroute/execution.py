@@ -259,6 +259,8 @@ class Executor:
         self.fixed_end_xy = fixed_end_xy
         self.cable_length = cable_length
         self.on_step: Callable[[StepRecord], None] | None = None
+        self.on_step_start: Callable[[Step, int], None] | None = None
+        """Called with each step and its number (from 1 over the episode) before it runs."""
 
     # ---------------------------------------------------------------- helpers
     def _state(self, nodes: NDArray[np.float64]) -> NDArray[np.int8]:
@@ -326,6 +328,8 @@ class Executor:
     # ------------------------------------------------------------------ steps
     def run_step(self, step: Step, record: EpisodeRecord) -> StepRecord:
         """Execute one planned step and classify its outcome."""
+        if self.on_step_start is not None:
+            self.on_step_start(step, len(record.steps) + 1)
         t0 = time.perf_counter()
         rec = StepRecord(step=asdict(step))
         if self._monitor_reset is not None:

@@ -118,6 +118,23 @@ def outlined_text(
     thickness: int = 1,
     colour: tuple[int, int, int] = TEXT,
 ) -> None:
-    """Draw ``text`` in ``colour`` with a white outline (readable on any background), in place."""
-    for c, t in (((255, 255, 255), thickness + 2), (colour, thickness)):
-        cv2.putText(img, text, org, cv2.FONT_HERSHEY_SIMPLEX, font_scale, c, t, cv2.LINE_AA)
+    """Draw ``text`` in ``colour`` with a white outline (readable on any background), in place.
+
+    The outline is the text itself drawn in white at the eight one-pixel offsets: a thicker
+    stroke would not do, since OpenCV 5's fonts advance wider with the thickness and the two
+    strings would not line up."""
+    x, y = org
+    for dx, dy in ((-1, -1), (0, -1), (1, -1), (-1, 0), (1, 0), (-1, 1), (0, 1), (1, 1)):
+        cv2.putText(
+            img,
+            text,
+            (x + dx, y + dy),
+            cv2.FONT_HERSHEY_SIMPLEX,
+            font_scale,
+            (255, 255, 255),
+            thickness,
+            cv2.LINE_AA,
+        )
+    cv2.putText(
+        img, text, org, cv2.FONT_HERSHEY_SIMPLEX, font_scale, colour, thickness, cv2.LINE_AA
+    )

@@ -9,9 +9,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from cableroute.errors import CableRouteError
 from cableroute.execution import EpisodeRecord, ExecutionConfig, Executor, StepRecord
+from cableroute.planning import Step
 from cableroute.primitives.base import Policy
 from cableroute.primitives.registry import get_policy
 from cableroute.scenario import Scenario, load_scenario
@@ -125,7 +127,8 @@ def run_episode(
         if video is not None:
             from cableroute.sim.recorder import VideoRecorder
 
-            recorder = VideoRecorder(world, overlay=_step_overlay(record))
+            overlay = StepOverlay(record.policy)
+            recorder = VideoRecorder(world, overlay=overlay)
             recorder.grab()
         executor = Executor(
             robots,
@@ -143,6 +146,8 @@ def run_episode(
         )
         if on_step is not None:
             executor.on_step = on_step
+        if recorder is not None:
+            executor.on_step_start = overlay.start
         executor.run(record)
         record.sim_time = world.time
     except CableRouteError as exc:
@@ -159,18 +164,25 @@ def run_episode(
     return EpisodeOutput(record, video_path, picture_path)
 
 
-def _step_overlay(record: EpisodeRecord):
-    """Frame overlay: the step being executed."""
-    from cableroute.viz import outlined_text
+class StepOverlay:
+    """Frame overlay: the policy and the step being executed (closed loop: as re-planned),
+    e.g. ``heatmap: step 3, stretch + cross  B  right -> left``."""
 
-    def draw(frame):
-        n = len(record.steps)
-        line = record.plan[n] if n < len(record.plan) else (record.plan[-1] if record.plan else "")
+    def __init__(self, policy: str):
+        self.policy = policy
+        self.line = "initial state"
+
+    def start(self, step: Step, number: int) -> None:
+        """Executor callback: ``step`` starts as the episode's ``number``-th."""
+        text = step.describe().split(". ", 1)[-1]
+        self.line = f"step {number}, {text}"
+
+    def __call__(self, frame: NDArray[np.uint8]) -> NDArray[np.uint8]:
+        from cableroute.viz import outlined_text
+
         img = np.ascontiguousarray(frame)
-        outlined_text(img, f"{record.policy}: {line}", (8, 22), 0.55)
+        outlined_text(img, f"{self.policy}: {self.line}", (8, 22), 0.55)
         return img
-
-    return draw
 
 
 def save_state_picture(world, record: EpisodeRecord, path: str | Path) -> Path:
