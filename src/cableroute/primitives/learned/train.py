@@ -10,8 +10,10 @@ three primitives on a demonstration folder (:mod:`~cableroute.primitives.learned
 * heatmap labels: a Gaussian (sigma :data:`LABEL_SIGMA_PX` px) normalised to sum 1 on the pick
   and on the place pixel; loss: cross-entropy between it and the softmax over the pixels;
 * regression labels: pick and place divided by half the canvas extent; loss: smooth L1;
-* checkpoint ``out_dir/checkpoint.pt`` after every epoch (config, weights, optimiser, epoch,
-  history); ``resume=True`` continues from it when its config matches;
+* checkpoint ``out_dir/checkpoint.pt`` after every epoch (config, data fingerprint, weights,
+  optimiser, epoch, history); ``resume=True`` continues from it when its config and its data
+  (:func:`data_fingerprint`) match, and says so on stderr when it starts afresh instead; the
+  JSON records ``resumed_from_epoch``;
 * final ``out_dir/<model>.pt`` (state dict, float32) and ``out_dir/<model>.json`` (format
   version, architecture, canvas, data description, command, validation errors in cm, SHA-256
   of the ``.pt``).
@@ -412,14 +414,18 @@ def train_primitives(
     opt = torch.optim.AdamW(net.parameters(), lr=lr, weight_decay=cfg.weight_decay)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=max(epochs, 1))
     ckpt_path = out / "checkpoint.pt"
+    fingerprint = data_fingerprint(demos)
     start_epoch, history = 0, []
     if resume and ckpt_path.is_file():
         ck = torch.load(ckpt_path, map_location="cpu", weights_only=False)
-        if ck.get("config") == asdict(cfg):
+        if ck.get("config") == asdict(cfg) and ck.get("data_fingerprint") == fingerprint:
             net.load_state_dict(ck["model"])
             opt.load_state_dict(ck["optimizer"])
             sched.load_state_dict(ck["scheduler"])
             start_epoch, history = int(ck["epoch"]), list(ck["history"])
+        else:
+            what = "options" if ck.get("config") != asdict(cfg) else "demonstrations"
+            print(f"{ckpt_path}: made with other {what}; training {model} afresh", file=sys.stderr)
     aug = AugmentConfig()
     t0 = time.perf_counter()
     bar = tqdm(
@@ -449,6 +455,7 @@ def train_primitives(
         torch.save(
             {
                 "config": asdict(cfg),
+                "data_fingerprint": fingerprint,
                 "model": net.state_dict(),
                 "optimizer": opt.state_dict(),
                 "scheduler": sched.state_dict(),
@@ -482,7 +489,9 @@ def train_primitives(
             "train": len(train),
             "val": len(val),
             "val_seeds": sorted(val_seeds),
+            "fingerprint": fingerprint,
         },
+        "resumed_from_epoch": start_epoch,
         "command": command if command is not None else " ".join(sys.argv),
         "val_errors_cm": errors_cm(net, val, cfg) if val else {},
         "train_errors_cm": errors_cm(net, train, cfg),
@@ -494,6 +503,19 @@ def train_primitives(
     }
     (out / f"{model}.json").write_text(json.dumps(desc, indent=2))
     return desc
+
+
+def data_fingerprint(demos: Sequence[Demo]) -> str:
+    """SHA-256 over the demonstrations' files (folder and file name, size, in training
+    order): a checkpoint resumes only on the data it was made from."""
+    import hashlib
+
+    h = hashlib.sha256()
+    for d in demos:
+        p = Path(d.path)
+        size = p.stat().st_size if p.is_file() else -1
+        h.update(f"{p.parent.name}/{p.name}:{size}\n".encode())
+    return h.hexdigest()
 
 
 FAR_OFF_MIN_PEAK = 0.01
@@ -512,5 +534,6 @@ __all__ = [
     "demo_to_sample",
     "sample_canvas",
     "errors_cm",
+    "data_fingerprint",
     "sha256_file",
 ]
