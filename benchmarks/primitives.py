@@ -1,7 +1,8 @@
 """Learned vs rule-based primitives on held-out demonstrations.
 
-For the validation seeds recorded in the shipped ``heatmap.json`` (both models share the split),
-prints per policy (heatmap, regression, rule) and primitive:
+For the demonstrations that neither shipped learned model trained on (their folder was not in
+the model's data, or their seed was in its validation split; the heatmap and the regression
+may have been trained on different data), prints per policy (heatmap, regression, rule) and primitive:
 
 * pick and place errors against the annotator's labels, cm (mean and 90th percentile);
 * one-step success in simulation: the policy's action run from the demonstration's saved start
@@ -53,6 +54,15 @@ def demo_input(demo) -> PrimitiveInput:
     )
 
 
+def held_out(desc: dict, folder: str, seed: int) -> bool:
+    """Whether the weights described by ``desc`` never trained on ``seed`` of ``folder``: the
+    folder was not among their data, or the seed was in their validation split."""
+    from pathlib import Path
+
+    trained_on = {Path(f).resolve() for f in desc["data"]["folders"]}
+    return Path(folder).resolve() not in trained_on or seed in set(desc["data"]["val_seeds"])
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument(
@@ -85,12 +95,12 @@ def main() -> None:
     if args.quick:
         args.max_sim = min(args.max_sim, 10)
 
-    val_seeds = set(load_description("heatmap")["data"]["val_seeds"])
+    descs = [load_description(name) for name in ("heatmap", "regression")]
     demos = [
         choose_label(d, args.labels)
         for folder in args.data
         for d in load_dataset(folder)
-        if d.seed in val_seeds
+        if all(held_out(desc, folder, d.seed) for desc in descs)
     ]
     if args.quick:
         demos = demos[:30]

@@ -177,7 +177,10 @@ def test_weights_folder_from_the_environment(tmp_path, monkeypatch):
         load_learned_policy("heatmap")
     shutil.copy(WEIGHTS / "heatmap.pt", tmp_path / "heatmap.pt")
     shutil.copy(WEIGHTS / "heatmap.json", tmp_path / "heatmap.json")
-    assert load_learned_policy("heatmap").size == 64
+    assert (
+        load_learned_policy("heatmap").size
+        == load_description("heatmap", WEIGHTS)["canvas"]["size"]
+    )
 
 
 @pytest.mark.parametrize("mirror", [False, True])
