@@ -222,6 +222,11 @@ class Executor:
         monitor_reset: resets the monitors (simulation), or None.
         cable_radius: m, for the spatial state's ill-defined flags.
         fixed_end_xy, cable_length: for goal validation.
+
+    Attributes:
+        on_step: called with each finished step's record (progress display), or None.
+        on_step_start: called with each step and its number (from 1 over the episode) before
+            it runs (the video overlay), or None.
     """
 
     def __init__(
@@ -260,7 +265,6 @@ class Executor:
         self.cable_length = cable_length
         self.on_step: Callable[[StepRecord], None] | None = None
         self.on_step_start: Callable[[Step, int], None] | None = None
-        """Called with each step and its number (from 1 over the episode) before it runs."""
 
     # ---------------------------------------------------------------- helpers
     def _state(self, nodes: NDArray[np.float64]) -> NDArray[np.int8]:
