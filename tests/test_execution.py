@@ -100,9 +100,11 @@ def test_compliant_config_lowers_the_robots_stop_below_the_failure_limit():
     from cableroute.execution import Limits
 
     plain = robot_limits(ExecutionConfig())
-    soft = robot_limits(ExecutionConfig(compliant=True, limits=Limits(max_edge_strain=0.1)))
-    assert soft.stop_strain == pytest.approx(0.07)
-    assert soft.stop_strain < 0.1 < plain.stop_strain
+    soft = robot_limits(ExecutionConfig(compliant=True, limits=Limits(max_fixture_force=10.0)))
+    assert soft.stop_force == pytest.approx(7.0)
+    assert soft.stop_force < 10.0 < plain.stop_force
+    # the strain stop stays at the arm's protective limit (a taut short span reads 7-8 %)
+    assert soft.stop_strain == plain.stop_strain
 
 
 def test_step_that_also_flips_another_fixture_is_a_failure():
@@ -163,3 +165,18 @@ def test_video_overlay_shows_the_step_being_run_not_the_initial_plan():
     assert overlay.line == "step 4, stretch + cross  A  right -> left"
     frame = np.zeros((40, 300, 3), np.uint8)
     assert overlay(frame).max() == 255  # the text's white outline was drawn
+
+
+def test_a_pick_on_a_cable_lifted_off_the_table_uses_its_observed_height():
+    from cableroute.execution import lifted_pick_height
+
+    nodes = np.zeros((5, 3))
+    nodes[:, 0] = np.linspace(0.0, 0.2, 5)
+    nodes[:, 2] = 0.006  # lying on the table
+    assert lifted_pick_height(nodes, (0.1, 0.0)) is None
+    nodes[2, 2] = 0.052  # resting on a post top
+    assert lifted_pick_height(nodes, (0.101, 0.004)) == pytest.approx(0.052)
+    assert lifted_pick_height(nodes, (0.2, 0.0)) is None  # the nearest node is on the table
+    nodes[2, 2] = np.nan
+    assert lifted_pick_height(nodes, (0.1, 0.0)) is None
+    assert lifted_pick_height(np.zeros((0, 3)), (0.1, 0.0)) is None

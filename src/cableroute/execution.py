@@ -100,6 +100,27 @@ def overload(monitor: dict[str, Any]) -> tuple[float, float]:
     return values[0], values[1]
 
 
+LIFTED_HEIGHT = 0.02
+"""A cable point observed this high (centre line, m) rests on a post rather than on the table."""
+
+
+def lifted_pick_height(
+    nodes: NDArray[np.float64], pick_xy: Sequence[float], threshold: float = LIFTED_HEIGHT
+) -> float | None:
+    """The observed height of the cable at a pick point when it is lifted off the table.
+
+    A cable can come to rest on a post top or lean on a post; a gripper that closes at table
+    level then misses it. Returns the height of the node nearest ``pick_xy`` when it is above
+    ``threshold`` (m), else None (the cable lies on the table: pick at table level).
+    """
+    pts = np.asarray(nodes, dtype=float)
+    if pts.ndim != 2 or pts.shape[1] < 3 or not len(pts):
+        return None
+    d = np.linalg.norm(pts[:, :2] - np.asarray(pick_xy, dtype=float)[:2], axis=1)
+    z = float(pts[int(np.argmin(d)), 2])
+    return z if np.isfinite(z) and z > threshold else None
+
+
 @dataclass(frozen=True)
 class ExecutionConfig:
     """How an episode is run.
@@ -110,10 +131,14 @@ class ExecutionConfig:
         limits: failure-mode-A thresholds.
         settle_time: time the cable is left to settle after both grippers let go, s.
         compliant: the robots limit their pull (force feedback, beyond the paper): a holding
-            motion stops and puts the cable down once the cable strain reaches
-            ``compliance * limits.max_edge_strain``. Robot implementations honour it (the
-            simulator's through ``MotionLimits.stop_strain``).
-        compliance: fraction of the over-stretching limit at which a compliant robot stops.
+            motion stops and puts the cable down once the contact force on a fixture reaches
+            ``compliance * limits.max_fixture_force``; closed loop then re-plans from where the
+            cable lies. Robot implementations honour it (the simulator's through
+            ``MotionLimits.stop_force``). The strain stop stays at the arm's protective limit:
+            a short span pulled straight into a channel next to the clamp reads 7-8 % strain
+            without any force on a post, and a strain stop at 7 % left paper-3's first insert
+            slack in 4 of 5 trials (measured 2026-12-13, heatmap v10, closed loop).
+        compliance: fraction of the fixture-force limit at which a compliant robot stops.
         lift_heights: carrying height of each primitive, m: a stretch drags the cable low
             (lifting a short span high would over-stretch it; the simulated arm goes round the
             posts on the way), cross and insert lift it over the 5 cm posts. Measured
@@ -311,16 +336,24 @@ class Executor:
         }
         return replace(action, place_xy=(float(check.place[0]), float(check.place[1])), info=info)
 
-    def _execute_action(self, action: PrimitiveAction) -> GraspResult:
+    def _execute_action(
+        self, action: PrimitiveAction, nodes: NDArray[np.float64]
+    ) -> tuple[GraspResult, float | None]:
+        """Pick and place one action; returns the grasp and the lifted-cable pick height used."""
         robot = self.robots[action.robot]
         lift = self.config.lift_heights.get(action.kind)
-        grasp = robot.pick(action.pick_xy[0], action.pick_xy[1], action.pick_yaw, lift)
+        x, y = action.pick_xy
+        height = lifted_pick_height(nodes, action.pick_xy)
+        if height is None:  # on the table: the plain call every Robot implementation takes
+            grasp = robot.pick(x, y, action.pick_yaw, lift)
+        else:
+            grasp = robot.pick(x, y, action.pick_yaw, lift, height=height)
         if not grasp.success:
-            return grasp
+            return grasp, height
         robot.place(action.place_xy[0], action.place_xy[1], lift)
         if action.hold_after:
             robot.hold()
-        return grasp
+        return grasp, height
 
     def _release_all(self) -> None:
         for robot in reversed(self.robots):
@@ -356,8 +389,8 @@ class Executor:
                 action = self.guard_reach(action, inp)
             rec.actions.append(action.to_dict())
             far_off = far_off or action.far_off
-            grasp = self._execute_action(action)
-            rec.grasps.append(asdict(grasp))
+            grasp, height = self._execute_action(action, obs.nodes)
+            rec.grasps.append({**asdict(grasp), "lifted_height": height})
             if not grasp.success:
                 far_off = True
                 rec.detail = grasp.message

@@ -44,9 +44,20 @@ class Robot(Protocol):
 
     name: str
 
-    def pick(self, x: float, y: float, yaw: float, lift: float | None = None) -> GraspResult:
+    def pick(
+        self,
+        x: float,
+        y: float,
+        yaw: float,
+        lift: float | None = None,
+        height: float | None = None,
+    ) -> GraspResult:
         """Descend at (x, y), close the jaws across a cable running along ``yaw`` (rad), lift to
-        ``lift`` m (None: the robot's default), and report whether the cable is held."""
+        ``lift`` m (None: the robot's default), and report whether the cable is held.
+
+        ``height``: the cable's centre-line height above the table at (x, y), m, as the camera
+        sees it (a cable that rests on a post top or leans on a post); None: it lies on the
+        table. The jaws close at that height instead of at table level."""
         ...
 
     def move(self, path: NDArray[np.floating]) -> None:

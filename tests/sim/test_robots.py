@@ -127,3 +127,24 @@ def test_low_carry_detours_but_high_carry_goes_over(one_post_scenario):
     start, goal = np.array([-0.05, 0.03]), np.array([0.05, 0.03])  # through the post at (0, 0.03)
     assert len(robot._detour(start, goal, 0.025)) == 1
     assert robot._detour(start, goal, 0.07) == []
+
+
+def test_pick_at_observed_height_grasps_a_lifted_cable(one_post_scenario):
+    # robot 1 holds the cable up at 4 cm: next to its jaws the cable is far above the table
+    w = CableWorld(one_post_scenario)
+    r0, r1 = make_robots(w)
+    assert r1.pick(0.2, 0.0, 0.0, 0.04).success
+    r1.hold()
+    verts = w.cable_vertices()
+    k = int(np.argmin(np.linalg.norm(verts[:, :2] - [0.17, 0.0], axis=1)))
+    height = float(verts[k, 2])
+    assert height > 0.03
+    missed = r0.pick(0.17, 0.0, 0.0)  # at table level the jaws close under the cable
+    assert not missed.success and "no cable within" in missed.message
+    assert r0.pick(0.17, 0.0, 0.0, height=height).success
+
+
+def test_pick_at_a_wrong_height_does_not_snatch_the_cable(one_post_scenario):
+    w = CableWorld(one_post_scenario)
+    r0, _ = make_robots(w)
+    assert not r0.pick(0.2, 0.0, 0.0, height=0.06).success  # the cable lies on the table

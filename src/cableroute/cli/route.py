@@ -23,6 +23,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0, help="trial seed (jitter, sensor noise)")
     p.add_argument("--perception", default="ground_truth", choices=["ground_truth", "estimated"])
     p.add_argument("--closed-loop", action="store_true", help="re-plan after every step")
+    p.add_argument(
+        "--compliant",
+        action="store_true",
+        help="force-limited arms: a pull stops at 7 N on a post (beyond the paper)",
+    )
     p.add_argument("--video", default=None, help="write an MP4 or GIF of the episode")
     p.add_argument("--picture", default=None, help="write a PNG of the final state")
     p.add_argument("--json", default=None, help="write the episode record here (default: stdout)")
@@ -66,7 +71,7 @@ def run(args: argparse.Namespace) -> int:
         args.policy,
         seed=args.seed,
         perception=args.perception,
-        config=ExecutionConfig(closed_loop=args.closed_loop),
+        config=ExecutionConfig(closed_loop=args.closed_loop, compliant=args.compliant),
         video=args.video,
         picture=args.picture,
         on_step=print_step,

@@ -44,15 +44,13 @@ def trial_scenario(scenario: Scenario, seed: int | None) -> Scenario:
 
 
 def robot_limits(cfg: ExecutionConfig):
-    """Simulated arm limits for an execution config (compliant: stop below the A limit)."""
+    """Simulated arm limits for an execution config (compliant: a force stop below the A limit;
+    the strain stop stays at the arm's protective limit, see ``ExecutionConfig.compliant``)."""
     from cableroute.sim.robots import MotionLimits
 
     if not cfg.compliant:
         return MotionLimits()
-    return MotionLimits(
-        stop_strain=cfg.compliance * cfg.limits.max_edge_strain,
-        stop_force=cfg.compliance * cfg.limits.max_fixture_force,
-    )
+    return MotionLimits(stop_force=cfg.compliance * cfg.limits.max_fixture_force)
 
 
 def make_state_source(mode: str, world, *, seed: int = 0, robots=()):

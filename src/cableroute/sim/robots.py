@@ -146,12 +146,21 @@ class SimRobot:
     def _wait(self, seconds: float) -> None:
         self.world.run(seconds)
 
-    def pick(self, x: float, y: float, yaw: float, lift: float | None = None) -> GraspResult:
+    def pick(
+        self,
+        x: float,
+        y: float,
+        yaw: float,
+        lift: float | None = None,
+        height: float | None = None,
+    ) -> GraspResult:
         """Approach (x, y) from above, close the jaws across a cable running along ``yaw``, lift.
 
         ``yaw`` is the cable direction at the pick point (rad, table frame); the jaws close
         perpendicular to it (paper IV-C2). ``lift``: height to lift to after the grasp, m
-        (default ``limits.lift_height``).
+        (default ``limits.lift_height``). ``height``: the cable's centre-line height at the
+        pick point (a cable resting on a post top); the jaws close there, never below table
+        level (None: table level).
 
         Returns a failed :class:`GraspResult` (and goes back up, jaws open) when no free cable
         point lies within ``limits.jaw_reach`` of the jaw centre, or the nearest one is clamped.
@@ -160,16 +169,17 @@ class SimRobot:
             return GraspResult(False, f"{self.name}: non-finite pick target ({x}, {y}, {yaw})")
         if self.holding:
             return GraspResult(False, f"{self.name}: already holding the cable")
-        approach = self.limits.lift_height
+        jaw_z = self.grasp_height
+        if height is not None and math.isfinite(height):
+            jaw_z = max(jaw_z, float(height))
+        approach = max(self.limits.lift_height, jaw_z + 0.02)
         lift = self.limits.lift_height if lift is None else float(lift)
         self._set_pose(self.position, yaw)
-        self.move([[x, y, approach], [x, y, self.grasp_height]])
+        self.move([[x, y, approach], [x, y, jaw_z]])
         verts = self.world.cable_vertices()
         dist = np.linalg.norm(verts[:, :2] - np.array([x, y]), axis=1)
         nearest = int(np.argmin(dist))
-        reach_ok = (
-            dist[nearest] <= self.limits.jaw_reach and verts[nearest, 2] < self.grasp_height + 0.02
-        )
+        reach_ok = dist[nearest] <= self.limits.jaw_reach and abs(verts[nearest, 2] - jaw_z) < 0.02
         if not reach_ok or nearest < 2:
             why = (
                 f"no cable within {self.limits.jaw_reach * 100:.1f} cm of ({x:.3f}, {y:.3f})"
