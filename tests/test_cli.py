@@ -55,3 +55,17 @@ def test_route_writes_json_record(tmp_path):
     assert code == (0 if rec["success"] else 1)
     assert rec["policy"] == "rule" and rec["seed"] == 1 and rec["format_version"] == 1
     assert (tmp_path / "ep.gif").stat().st_size > 10_000
+
+
+@pytest.mark.slow
+def test_demo_routes_the_default_scenario_with_the_best_policy(tmp_path, capsys):
+    from cableroute.primitives.registry import best_policy
+
+    prefix = tmp_path / "demo"
+    code = main(["demo", "--out", str(prefix), "--gif"])
+    rec = json.loads(prefix.with_suffix(".json").read_text())
+    assert rec["policy"] == best_policy() and rec["closed_loop"]
+    assert code == 0 and rec["success"], rec["failure_detail"] or rec["error"]
+    assert "force-limited arms" in capsys.readouterr().err
+    assert prefix.with_suffix(".gif").stat().st_size > 10_000
+    assert prefix.with_suffix(".png").stat().st_size > 10_000

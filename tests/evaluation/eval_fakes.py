@@ -87,6 +87,7 @@ def row(
     perception: str = "ground_truth",
     closed_loop: bool = False,
     n_points: int = 3,
+    compliant: bool = False,
 ) -> dict[str, Any]:
     """A hand-made results row with the given outcome (``success``, ``A``..``D``, ``other``)."""
     spec = TrialSpec(
@@ -96,6 +97,7 @@ def row(
         perception=perception,
         closed_loop=closed_loop,
         seed=seed,
+        compliant=compliant,
     )
     return make_row(
         spec.to_dict(),

@@ -30,6 +30,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="the paper's open-loop protocol (default: closed loop)",
     )
     p.add_argument(
+        "--no-force-limit",
+        action="store_true",
+        help="robots without the 7 N force limit (default: force-limited, as in --compliant)",
+    )
+    p.add_argument(
         "--out", default="out/demo", help="output prefix: writes PREFIX.mp4/.gif, .png, .json"
     )
     p.add_argument("--gif", action="store_true", help="write a GIF instead of an MP4")
@@ -46,7 +51,8 @@ def run(args: argparse.Namespace) -> int:
     video = prefix.with_suffix(".gif" if args.gif else ".mp4")
     print(
         f"cableroute demo: scenario {args.scenario}, policy {policy}, perception {args.perception}, "
-        f"{'open' if args.open_loop else 'closed'} loop",
+        f"{'open' if args.open_loop else 'closed'} loop"
+        f"{'' if args.no_force_limit else ', force-limited arms'}",
         file=sys.stderr,
     )
     out = run_episode(
@@ -54,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
         policy,
         seed=args.seed,
         perception=args.perception,
-        config=ExecutionConfig(closed_loop=not args.open_loop),
+        config=ExecutionConfig(closed_loop=not args.open_loop, compliant=not args.no_force_limit),
         video=video,
         picture=prefix.with_suffix(".png"),
         on_step=print_step,

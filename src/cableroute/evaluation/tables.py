@@ -256,6 +256,24 @@ def _loop_word(closed: bool) -> str:
     return "closed loop" if closed else "open loop"
 
 
+def execution_notes(rows: Iterable[Row]) -> list[str]:
+    """Notes on the beyond-paper execution options the trials used (force limit, reach guard)."""
+    rows = list(rows)
+    notes = []
+    for key, what in (
+        (
+            "compliant",
+            "force-limited arms (`--compliant`: a pull stops at 70 % of the fixture-force limit)",
+        ),
+        ("reach_guard", "the reach guard (`--reach-guard`)"),
+    ):
+        used = sum(bool(_spec(r).get(key)) for r in rows)
+        if used:
+            share = "all" if used == len(rows) else f"{used} of {len(rows)}"
+            notes.append(f"Execution: {share} trials with {what}.")
+    return notes
+
+
 def table1(
     rows: Iterable[Row], *, perception: str = "ground_truth", closed_loop: bool = False
 ) -> Table:
@@ -307,6 +325,7 @@ def table1(
         f"Simulation: {perception.replace('_', ' ')} cable state, {_loop_word(closed_loop)}. "
         "Paper: real robot, estimated state, open loop.",
     ]
+    notes += execution_notes(sel)
     if extra:
         notes.append(f"Not shown (no paper counterpart): {', '.join(extra)}.")
     return Table(
@@ -395,6 +414,7 @@ def table2(
         notes=(
             "Failure modes: A (over-stretching), B (slack and failed to cross), C (far-off prediction), "
             "D (wrongly estimated cable state).",
+            *execution_notes(sel),
         ),
     )
 
@@ -441,6 +461,7 @@ def random_benchmark(rows: Iterable[Row]) -> Table:
         rows=tuple(out_rows),
         notes=(
             "Generated scenarios: 2-6 fixtures (single and channel mixed), goal reachable by construction.",
+            *execution_notes(sel),
         ),
     )
 
