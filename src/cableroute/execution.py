@@ -114,11 +114,10 @@ def lifted_pick_height(
     ``threshold`` (m), else None (the cable lies on the table: pick at table level).
     """
     pts = np.asarray(nodes, dtype=float)
-    if pts.ndim != 2 or pts.shape[1] < 3 or not len(pts):
+    if pts.ndim != 2 or pts.shape[1] < 3 or len(pts) < 2 or not np.all(np.isfinite(pts)):
         return None
-    d = np.linalg.norm(pts[:, :2] - np.asarray(pick_xy, dtype=float)[:2], axis=1)
-    z = float(pts[int(np.argmin(d)), 2])
-    return z if np.isfinite(z) and z > threshold else None
+    z = float(pts[nearest_node(pts, pick_xy), 2])
+    return z if z > threshold else None
 
 
 @dataclass(frozen=True)

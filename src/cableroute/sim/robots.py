@@ -20,6 +20,9 @@ from cableroute.interfaces import GraspResult
 from cableroute.sim.mjcf import GRIPPER_HOME, GRIPPER_NAMES
 from cableroute.sim.world import CableWorld
 
+JAW_HEIGHT_REACH = 0.02
+"""m: the jaws grasp a cable point only this close to their closing height (finger length)."""
+
 
 @dataclass(frozen=True)
 class MotionLimits:
@@ -172,14 +175,17 @@ class SimRobot:
         jaw_z = self.grasp_height
         if height is not None and math.isfinite(height):
             jaw_z = max(jaw_z, float(height))
-        approach = max(self.limits.lift_height, jaw_z + 0.02)
+        approach = max(self.limits.lift_height, jaw_z + JAW_HEIGHT_REACH)
         lift = self.limits.lift_height if lift is None else float(lift)
         self._set_pose(self.position, yaw)
         self.move([[x, y, approach], [x, y, jaw_z]])
         verts = self.world.cable_vertices()
         dist = np.linalg.norm(verts[:, :2] - np.array([x, y]), axis=1)
         nearest = int(np.argmin(dist))
-        reach_ok = dist[nearest] <= self.limits.jaw_reach and abs(verts[nearest, 2] - jaw_z) < 0.02
+        reach_ok = (
+            dist[nearest] <= self.limits.jaw_reach
+            and abs(verts[nearest, 2] - jaw_z) < JAW_HEIGHT_REACH
+        )
         if not reach_ok or nearest < 2:
             why = (
                 f"no cable within {self.limits.jaw_reach * 100:.1f} cm of ({x:.3f}, {y:.3f})"
