@@ -7,7 +7,7 @@ The top-level package imports nothing heavy (no MuJoCo, no torch); import the pa
 
 from __future__ import annotations
 
-__version__ = "0.2.0"
+__version__ = "0.3.0.dev0"
 
 from cableroute.core.errors import (
     CableRouteError,

@@ -237,3 +237,16 @@ def test_eval_cli_weights_folder(tmp_path, capsys):
     assert eval_cli.run(_parse(eval_cli, ["table1", "--weights", str(tmp_path), "--list"])) == 0
     used = weights_in_use({"heatmap", "rule"}, str(tmp_path))
     assert list(used) == ["heatmap"] and len(used["heatmap"]) == 64
+
+
+def test_plots_pool_generated_suites_into_readable_groups() -> None:
+    from cableroute.evaluation.report import _grouped
+
+    rows = [row(f"hard:{1000000 + i}", "rule", "success" if i % 3 else "A", i) for i in range(40)]
+    rows += [row(f"gen:{i}", "rule", "B", i) for i in range(30)]
+    labels, policies, groups = _grouped(rows)
+    assert policies == ["rule"]
+    assert labels == sorted(
+        ["generated", "hard, channels", "hard, zigzag", "hard, long route", "hard, short tail"]
+    )
+    assert sum(len(v) for v in groups.values()) == 70

@@ -301,3 +301,28 @@ def test_a_results_folder_keeps_one_execution(tmp_path):
     info = read_info(tmp_path)
     assert info["config"]["execution"] == CONFIG.execution.to_dict()
     assert info["protocol"] == CONFIG.protocol()
+
+
+def test_a_raised_count_becomes_the_folders_protocol(tmp_path):
+    from cableroute.evaluation.config import EvalConfig
+
+    out = tmp_path / "ev"
+
+    def run(count: int) -> dict:
+        cfg = EvalConfig.for_suite("random", n_random=count, policies=("rule",))
+        run_evaluation(
+            cfg,
+            out,
+            backend="inline",
+            episode_fn=fake_episode,
+            check_policies=False,
+            progress=False,
+        )
+        return read_info(out)
+
+    assert "2 generated scenarios" in run(2)["protocol"]
+    info = run(4)  # raised: the records are now a run of 4 scenarios
+    assert "4 generated scenarios" in info["protocol"] and info["config"]["n_random"] == 4
+    assert info["runs"][-1]["note"] == "this run's trial grid differs from the folder's"
+    info = run(3)  # a smaller run resumes inside the folder and describes nothing new
+    assert "4 generated scenarios" in info["protocol"] and len(info["seeds"]) == 4

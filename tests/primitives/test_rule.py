@@ -9,6 +9,7 @@ import pytest
 
 from cableroute.core.errors import PrimitiveError
 from cableroute.core.geometry import polyline_lengths, resample_polyline, tangents
+from cableroute.core.gripper import JAW_OPEN_HALF, StaticScene, clearance
 from cableroute.core.planning import Step, plan_route
 from cableroute.core.spatial import spatial_state
 from cableroute.core.types import FixturePoint
@@ -21,7 +22,16 @@ from cableroute.primitives import (
     pick_yaw_at,
     step_primitives,
 )
-from cableroute.primitives.base import GRIPPER_CLEARANCE, clear_pick_node, keep_clear
+from cableroute.primitives.base import (
+    CLAMP_GRIP_MARGIN,
+    GRIPPER_CLEARANCE,
+    PICK_MARGIN,
+    clear_pick_node,
+    first_free_node,
+    keep_clear,
+    pick_clearance,
+    pick_span,
+)
 from cableroute.scenario.model import FixtureSpec
 
 N = 50
@@ -297,14 +307,54 @@ def test_rule_stretch_does_not_hold_the_cable_against_an_earlier_post() -> None:
     assert np.linalg.norm(np.asarray(act.place_xy) - fixtures[0]) >= GRIPPER_CLEARANCE - 1e-9
 
 
-def test_clear_pick_node_avoids_nodes_touching_a_post() -> None:
+def _single_step(nodes: np.ndarray, points: list, **kw) -> PrimitiveInput:
+    fixtures = np.array([p.position for p in points])
+    now = spatial_state(nodes, fixtures).signs
+    goal = [-int(now[0]), *(int(v) for v in now[1:])]
+    return PrimitiveInput(
+        nodes, fixtures, tuple(points), plan_route(now, goal, points).steps[0], **kw
+    )
+
+
+def test_clear_pick_node_moves_the_open_jaws_off_a_post() -> None:
     nodes = straight()
-    posts = np.array([[nodes[20, 0], 0.015]])  # touches nodes ~18-22
-    k = clear_pick_node(nodes, posts, 20)
-    assert np.linalg.norm(nodes[k, :2] - posts[0]) >= GRIPPER_CLEARANCE
-    assert abs(k - 20) <= 3
-    assert clear_pick_node(nodes, posts, 20, lo=20, hi=20) == 20  # nothing clear: unchanged
-    assert clear_pick_node(nodes, posts, 30) == 30
+    target = post(float(nodes[40, 0]), 0.04, "F")
+    side = post(float(nodes[20, 0]), 0.015, "G")  # the open jaws at node 20 come down on it
+    inp = _single_step(nodes, [target, side])
+    assert pick_clearance(inp, 20) < 0.0
+    k = clear_pick_node(inp, 20)
+    assert k != 20 and abs(k - 20) <= 3
+    assert pick_clearance(inp, k) >= PICK_MARGIN
+    # the same check as the simulated arm's collision detection: the gripper clears the post
+    scene = StaticScene(np.array([side.position]), np.array([0.01]), np.array([0.05]))
+    tcp = np.array([[nodes[k, 0], nodes[k, 1], 0.007]])
+    rot = pick_yaw_at(nodes, k) - np.pi / 2
+    assert clearance(tcp, rot, JAW_OPEN_HALF, scene, posts_only=True)[0] >= PICK_MARGIN
+    assert clear_pick_node(inp, 30) == 30  # already clear
+    # nothing clear in range: the node with the most clearance
+    assert clear_pick_node(inp, 20, lo=19, hi=21) in (19, 21)
+
+
+def test_clear_pick_node_takes_the_post_radius() -> None:
+    nodes = straight()
+    target = post(float(nodes[40, 0]), 0.04, "F")
+    thin = _single_step(nodes, [target, post(float(nodes[20, 0]), 0.045, "G")])
+    wide = FixturePoint("G", (float(nodes[20, 0]), 0.045), 1, "G", "single", radius=0.02)
+    fat = _single_step(nodes, [target, wide])
+    assert clear_pick_node(thin, 20) == 20
+    assert clear_pick_node(fat, 20) != 20
+
+
+def test_picks_never_land_on_the_clamped_length() -> None:
+    nodes = straight()
+    target = post(float(nodes[6, 0]), 0.02, "F")
+    inp = _single_step(nodes, [target], clamp_length=0.02)
+    lo = first_free_node(inp)
+    s = polyline_lengths(nodes[:, :2])
+    assert s[lo] >= 0.02 + CLAMP_GRIP_MARGIN > s[lo - 1]
+    assert pick_span(inp, "stretch")[0] == lo
+    assert RulePolicy().act(inp, "stretch").pick_node >= lo
+    assert first_free_node(_single_step(nodes, [target])) == 1  # clamp unknown: node 1
 
 
 def test_rule_cross_does_not_pick_where_the_cable_touches_a_post() -> None:
@@ -319,7 +369,7 @@ def test_rule_cross_does_not_pick_where_the_cable_touches_a_post() -> None:
     )
     act = RulePolicy().act(inp, "cross")
     assert act.info["pick_moved_off_post"] == 25
-    assert np.linalg.norm(np.asarray(act.pick_xy) - fixtures[1]) >= GRIPPER_CLEARANCE
+    assert pick_clearance(inp, act.pick_node) >= PICK_MARGIN
 
 
 def test_wrap_aware_stretch_respects_the_path_round_an_earlier_post() -> None:

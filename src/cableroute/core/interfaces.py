@@ -183,6 +183,8 @@ class PrimitiveInput:
         holder_xy: (x, y) where the other robot holds the cable, m, or None.
         cable_radius: cable radius, m.
         node_spacing: mean distance between consecutive nodes, m; ``0`` means compute it.
+        clamp_length: length of cable the fixed-end clamp holds, m (no gripper can grasp it;
+            the simulator clamps the first edge; ``0``: unknown, only node 0 is held).
     """
 
     nodes: NDArray[np.float64]
@@ -192,6 +194,7 @@ class PrimitiveInput:
     holder_xy: tuple[float, float] | None = None
     cable_radius: float = 0.0
     node_spacing: float = 0.0
+    clamp_length: float = 0.0
 
     def __post_init__(self) -> None:
         nodes = np.array(self.nodes, dtype=np.float64)

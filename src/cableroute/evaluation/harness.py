@@ -282,10 +282,15 @@ def _run_locked(
 
     info_file = info_path(results)
     info = read_info(results)
+    grid_differs = info is not None and info.get("config") != settings
     if info is None:
         info = new_info(protocol=config.protocol(), seeds=[s.seed for s in specs], config=settings)
     else:
         check_same_execution(info, settings, info_file)
+        if {s.seed for s in specs} >= set(info.get("seeds", [])):
+            # this run's grid covers every recorded trial (a raised --count): it is what the
+            # folder's records are a run of, so its protocol and config describe them
+            info["protocol"], info["config"] = config.protocol(), settings
     info["seeds"] = sorted(set(info.get("seeds", [])) | {s.seed for s in specs})
     run_entry: dict[str, Any] = {
         "started": t_start,
@@ -296,8 +301,8 @@ def _run_locked(
         "n_already": n_already,
         "skipped_policies": skipped,
     }
-    if info.get("config") != settings:
-        run_entry["note"] = "this run's trial grid differs from the first run's"
+    if grid_differs:
+        run_entry["note"] = "this run's trial grid differs from the folder's"
     info.setdefault("runs", []).append(run_entry)
     write_info(info_file, info)
 

@@ -34,6 +34,7 @@ from cableroute.evaluation.tables import (
     METHOD_NAMES,
     Table,
     all_tables,
+    hard_family,
     outcome,
     tally,
     wilson_interval,
@@ -93,15 +94,19 @@ class ReportFiles:
     videos: tuple[VideoExample, ...]
 
 
-def _group_label(spec: dict[str, Any]) -> str:
+def _group_label(row: dict[str, Any]) -> str:
+    """A trial's group in the plots: its scenario, with generated suites pooled (``random`` as
+    one group, ``hard`` by family), then its cable, perception and loop."""
+    spec = row["spec"]
     scen = str(spec.get("scenario", "?"))
-    label = (
-        "generated"
-        if scen.startswith("gen:")
-        else Path(scen).stem
-        if scen.endswith(".toml")
-        else scen
-    )
+    if scen.startswith("gen:"):
+        label = "generated"
+    elif scen.startswith("hard:"):
+        label = f"hard, {hard_family(row).replace('_', ' ')}"
+    elif scen.endswith(".toml"):
+        label = Path(scen).stem
+    else:
+        label = scen
     extras = []
     if spec.get("cable"):
         extras.append(str(spec["cable"]))
@@ -122,7 +127,7 @@ def _grouped(
 ) -> tuple[list[str], list[str], dict[tuple[str, str], list]]:
     groups: dict[tuple[str, str], list[dict[str, Any]]] = defaultdict(list)
     for r in rows:
-        groups[(_group_label(r["spec"]), r["spec"]["policy"])].append(r)
+        groups[(_group_label(r), r["spec"]["policy"])].append(r)
     labels = sorted({g for g, _ in groups})
     policies = _policy_order([p for _, p in groups])
     return labels, policies, groups

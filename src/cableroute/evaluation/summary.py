@@ -9,6 +9,7 @@ writes it between the README's ``<!-- results:begin -->`` / ``<!-- results:end -
 
 from __future__ import annotations
 
+import time
 from collections import defaultdict
 from collections.abc import Sequence
 from pathlib import Path
@@ -57,6 +58,26 @@ def _cell(rows: list[dict[str, Any]]) -> str:
     return f"{t.success}/{t.n} [{100 * lo:.0f}-{100 * hi:.0f}%] {modes}{other}".rstrip()
 
 
+def _provenance(infos: Sequence[dict[str, Any]]) -> str:
+    """Which code and simulator the records were measured with, and when (from their
+    ``eval_info.json``): a table measured with an older version says so."""
+    versions = sorted({str((i.get("package") or {}).get("version", "?")) for i in infos})
+    mujoco = sorted(
+        {str(((i.get("machine") or {}).get("packages") or {}).get("mujoco", "?")) for i in infos}
+    )
+    stamps = [
+        float(run["started"])
+        for i in infos
+        for run in i.get("runs", [])
+        if isinstance(run, dict) and isinstance(run.get("started"), (int, float))
+    ]
+    when = ""
+    if stamps:
+        days = sorted({time.strftime("%Y-%m-%d", time.gmtime(t)) for t in stamps})
+        when = f", {days[0]}" + (f" to {days[-1]}" if len(days) > 1 else "")
+    return f"Measured with cableroute {', '.join(versions)} and MuJoCo {', '.join(mujoco)}{when}."
+
+
 def results_summary(folders: Sequence[str | Path]) -> Table:
     """One row per evaluation folder, one column per policy (module doc).
 
@@ -66,6 +87,7 @@ def results_summary(folders: Sequence[str | Path]) -> Table:
     lines: list[tuple[str, ...]] = []
     policies: list[str] = []
     per_folder = []
+    infos: list[dict[str, Any]] = []
     notes: list[str] = []
     for folder in folders:
         src = results_path(folder)
@@ -87,7 +109,9 @@ def results_summary(folders: Sequence[str | Path]) -> Table:
             if str(r["spec"].get("scenario", "")).startswith("hard:"):
                 by_family[hard_family(r)][r["spec"]["policy"]].append(r)
         policies += [p for p in by_policy if p not in policies]
-        per_folder.append((_label(read_info(src) or {}, Path(folder)), by_policy))
+        info = read_info(src) or {}
+        infos.append(info)
+        per_folder.append((_label(info, Path(folder)), by_policy))
         for family in (f for f in HARD_FAMILIES if f in by_family):
             per_folder.append((f"- hard, {family.replace('_', ' ')}", by_family[family]))
     order = [p for p in POLICY_ORDER if p in policies] + [
@@ -99,7 +123,7 @@ def results_summary(folders: Sequence[str | Path]) -> Table:
         0,
         "Successes / trials [95 % Wilson interval], then the failed trials' modes: A "
         "over-stretching, B slack or not routed, C far-off prediction or missed grasp, D wrongly "
-        "estimated state; other: the episode stopped on an error.",
+        "estimated state; other: the episode stopped on an error. " + _provenance(infos),
     )
     return Table(
         title="Results (simulation, strict judge)",

@@ -116,13 +116,16 @@ class ExecutionConfig:
         """``"open"`` or ``"closed"``."""
         return "closed" if self.closed_loop else "open"
 
-    def robot_limits(self) -> RobotLimits:
-        """The protective limits the robots run with under this configuration."""
+    def robot_limits(self, max_tension: float | None = None) -> RobotLimits:
+        """The protective limits the robots run with under this configuration; force-limited
+        arms never pull harder than ``max_tension`` (the cable's rating,
+        :attr:`~cableroute.scenario.cables.CableSpec.max_tension`; None: no rating)."""
         if not self.force_limit:
             return RobotLimits()
+        cap = float("inf") if max_tension is None else float(max_tension)
         return RobotLimits(
-            stop_tension=self.force_limit_tension,
-            stop_tension_alone=self.force_limit_tension_alone,
+            stop_tension=min(self.force_limit_tension, cap),
+            stop_tension_alone=min(self.force_limit_tension_alone, cap),
             stop_pair_load=self.force_limit_pair_load,
         )
 

@@ -200,6 +200,7 @@ class Executor:
                 step=step,
                 holder_xy=holder_xy,
                 cable_radius=self.cable_radius,
+                clamp_length=self.reach.clamp_length if self.reach is not None else 0.0,
             )
             action = self.policy.act(inp, kind)
             if self.config.reach_guard:

@@ -26,7 +26,14 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from cableroute.core.errors import PrimitiveError
-from cableroute.core.geometry import tangents
+from cableroute.core.geometry import polyline_lengths, tangents
+from cableroute.core.gripper import (
+    FINGER_HALF,
+    FINGERTIP_DEPTH,
+    JAW_OPEN_HALF,
+    StaticScene,
+    clearance,
+)
 from cableroute.core.interfaces import PrimitiveAction, PrimitiveInput
 from cableroute.core.planning import Step
 from cableroute.core.types import PRIMITIVE_KINDS, PrimitiveKind
@@ -195,28 +202,62 @@ def keep_clear(
     return best, True
 
 
-def clear_pick_node(
-    nodes: NDArray[np.floating],
-    fixtures: ArrayLike,
-    node: int,
-    lo: int = 1,
-    hi: int | None = None,
-    clearance: float = GRIPPER_CLEARANCE,
-) -> int:
-    """The node in ``lo..hi`` nearest ``node`` (in index) that lies ``clearance`` from every
-    post: open jaws that close on the cable where it touches a post close on the post as well
-    and pinch the cable against it. ``node`` itself when no node in range is clear."""
-    pts = np.asarray(nodes, dtype=float)[:, :2]
-    hi = pts.shape[0] - 1 if hi is None else hi
-    fx = np.asarray(fixtures, dtype=float).reshape(-1, 2)
-    if fx.size == 0 or lo > hi:
+PICK_MARGIN = 0.004
+"""m: the open gripper at the bottom of a pick keeps this far from every post (the estimated
+nodes' error); nearer, its descent may stop on the post (failure mode C)."""
+
+
+def pick_clearance(inp: PrimitiveInput, node: int) -> float:
+    """Smallest distance, m, between the open gripper (fingers, palm, arm link;
+    :mod:`cableroute.core.gripper`) at the bottom of a pick at ``node`` and the posts (their
+    real radii and heights): negative where the descent would run into a post."""
+    pts = inp.nodes
+    z = max(float(pts[node, 2]), float(inp.cable_radius), FINGERTIP_DEPTH + 0.001)
+    tcp = np.array([[pts[node, 0], pts[node, 1], z]])
+    rot = pick_yaw_at(pts, node) - math.pi / 2  # the jaw closes across the cable
+    scene = StaticScene(
+        np.asarray(inp.fixtures, dtype=float).reshape(-1, 2),
+        np.array([p.radius for p in inp.fixture_points], dtype=float),
+        np.array([p.height for p in inp.fixture_points], dtype=float),
+    )
+    return float(clearance(tcp, rot, JAW_OPEN_HALF, scene, posts_only=True)[0])
+
+
+def clear_pick_node(inp: PrimitiveInput, node: int, lo: int = 1, hi: int | None = None) -> int:
+    """The node in ``lo..hi`` nearest ``node`` (in index) where the open jaws descend
+    :data:`PICK_MARGIN` clear of every post (:func:`pick_clearance`): jaws that come down on a
+    post stop there and miss the cable. With no node clear, the one with the most clearance
+    (nearest ``node`` on ties)."""
+    last = inp.nodes.shape[0] - 1
+    hi = last if hi is None else min(hi, last)
+    lo = max(lo, 0)
+    if len(inp.fixture_points) == 0 or lo > hi:
         return node
-    gap = np.min(np.linalg.norm(pts[:, None, :] - fx[None, :, :], axis=2), axis=1)
-    for step in range(pts.shape[0]):
+    gaps: dict[int, float] = {}
+    for step in range(inp.nodes.shape[0]):
         for k in (node - step, node + step) if step else (node,):
-            if lo <= k <= hi and gap[k] >= clearance:
-                return int(k)
-    return node
+            if lo <= k <= hi and k not in gaps:
+                gaps[k] = pick_clearance(inp, k)
+                if gaps[k] >= PICK_MARGIN:
+                    return int(k)
+    if not gaps:
+        return node
+    return int(max(gaps, key=lambda k: (gaps[k], -abs(k - node))))
+
+
+CLAMP_GRIP_MARGIN = FINGER_HALF[1] + 0.006
+"""m: a pick stays this far along the cable beyond the clamped length (the fingers' half width
+and the estimate's error): jaws that close over the clamped edge hold nothing they can move."""
+
+
+def first_free_node(inp: PrimitiveInput) -> int:
+    """The first node a gripper may grasp: :data:`CLAMP_GRIP_MARGIN` beyond
+    ``inp.clamp_length`` along the cable from the fixed end (at least node 1)."""
+    s = polyline_lengths(np.asarray(inp.nodes, dtype=float)[:, :2])
+    need = float(inp.clamp_length) + CLAMP_GRIP_MARGIN if inp.clamp_length > 0 else 0.0
+    free = np.nonzero(s >= need)[0]
+    k = int(free[0]) if free.size else s.shape[0] - 1
+    return int(min(max(k, 1), s.shape[0] - 1))
 
 
 ROUTE_ROOM = 0.16
@@ -235,23 +276,25 @@ two grasps. Measurements: docs/decisions.md, "Grasp span of the learned policies
 def pick_span(
     inp: PrimitiveInput, kind: PrimitiveKind, leave_room: bool = False
 ) -> tuple[int, int]:
-    """Nodes ``lo..hi`` a pick of ``kind`` may take: a stretch holds the cable between the clamp
-    and the target (node 1 to the node before the target's nearest; with ``leave_room``, also
+    """Nodes ``lo..hi`` a pick of ``kind`` may take, never on the clamped length
+    (:func:`first_free_node`): a stretch holds the cable between the clamp and the target (up to
+    the node before the target's nearest; with ``leave_room``, also
     :data:`ROUTE_ROOM` before the loose end), a cross/insert picks it beyond the holder (with
     ``leave_room``, :data:`ROUTE_GAP` beyond it, or at the loose end)."""
     last = inp.nodes.shape[0] - 1
+    lo = first_free_node(inp)
     if kind == "stretch":
-        hi = max(nearest_node(inp.nodes, inp.target_xy) - 1, 1)
+        hi = max(nearest_node(inp.nodes, inp.target_xy) - 1, lo)
         if leave_room:
             room = int(math.ceil(ROUTE_ROOM / max(float(inp.node_spacing), 1e-6) - 1e-9))
-            hi = max(min(hi, last - room), 1)
-        return 1, hi
+            hi = max(min(hi, last - room), lo)
+        return lo, hi
     if inp.holder_xy is not None:
         gap = 1
         if leave_room:
             gap = max(int(math.ceil(ROUTE_GAP / max(float(inp.node_spacing), 1e-6) - 1e-9)), 1)
-        return min(nearest_node(inp.nodes, inp.holder_xy) + gap, last), last
-    return 1, last
+        return max(min(nearest_node(inp.nodes, inp.holder_xy) + gap, last), lo), last
+    return lo, last
 
 
 def setback_within(
@@ -302,7 +345,8 @@ def vary_action(action: PrimitiveAction, inp: PrimitiveInput, attempt: int) -> P
     """A variation of an action that already failed on the same step (``attempt`` >= 1).
 
     The pick moves :data:`RETRY_NODE_SHIFTS` nodes along the cable (within the primitive's
-    :func:`pick_span`) and the place's offset from the step's fixture is scaled by
+    :func:`pick_span`, then to the nearest node whose open jaws clear the posts,
+    :func:`clear_pick_node`) and the place's offset from the step's fixture is scaled by
     :data:`RETRY_PLACE_SCALES` (a shorter place pulls less, a longer one crosses further), kept
     clear of the other posts; ``info["retry"]`` says what changed. A re-planned step then never
     repeats the motion that failed.
@@ -310,6 +354,7 @@ def vary_action(action: PrimitiveAction, inp: PrimitiveInput, attempt: int) -> P
     k = (max(int(attempt), 1) - 1) % len(RETRY_NODE_SHIFTS)
     lo, hi = pick_span(inp, action.kind)
     j = int(np.clip(action.pick_node + RETRY_NODE_SHIFTS[k], lo, max(lo, hi)))
+    j = clear_pick_node(inp, j, lo, max(lo, hi))
     target = inp.target_xy
     place = target + RETRY_PLACE_SCALES[k] * (np.asarray(action.place_xy) - target)
     ignore = channel_posts(inp) if action.kind == "insert" else ()

@@ -34,10 +34,12 @@ fixture's ``-n`` side, so the cable must be brought to the side ``u = -s * n`` o
   node ``j + c`` down ``b`` beyond the centre: the cable is laid straight through the gap. A
   side offset would hold the cable next to a post of a channel at an angle to the cable and
   press it on that post.
-* Every pick and place point is kept :data:`~cableroute.primitives.base.GRIPPER_CLEARANCE` from
-  the posts (the pick moves to the nearest node that clear, the place is pushed out radially;
-  an insert's own channel excepted): jaws that close on the cable where it touches a post, or
-  put it down next to one, pinch it against the post.
+* Every pick moves to the nearest node where the open gripper comes down clear of the posts,
+  their real radii and heights taken (:func:`~cableroute.primitives.base.clear_pick_node`), and
+  never onto the clamped length (:func:`~cableroute.primitives.base.first_free_node`); every
+  place point is kept :data:`~cableroute.primitives.base.GRIPPER_CLEARANCE` from the posts
+  (pushed out radially; an insert's own channel excepted): jaws that come down on a post miss
+  the cable, and a cable put down next to a post is pinched against it.
 
 The measurements behind each of these rules are in docs/decisions.md ("The rule policy's
 geometry").
@@ -230,7 +232,7 @@ class RulePolicy:
         (the channel an insert lays the cable into excepted;
         :func:`~cableroute.primitives.base.keep_clear`)."""
         nodes = inp.nodes
-        chosen = clear_pick_node(nodes, inp.fixtures, pick, *pick_span(inp, kind))
+        chosen = clear_pick_node(inp, pick, *pick_span(inp, kind))
         if chosen != pick:
             info["pick_moved_off_post"] = pick
             pick = chosen

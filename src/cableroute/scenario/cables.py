@@ -30,6 +30,9 @@ class CableSpec:
         color: RGB in [0, 1].
         vertices: number of simulated vertices (resolution); N=50 estimation nodes are resampled
             from these.
+        max_tension: the largest tension the robots may pull this cable with, N: a holding
+            arm's tension stop never exceeds it (a user's rating for their cable; None: the
+            execution's own limits, :class:`~cableroute.execution.config.ExecutionConfig`).
     """
 
     name: str
@@ -42,6 +45,7 @@ class CableSpec:
     friction: float = 0.6
     color: RGB = (0.85, 0.08, 0.08)
     vertices: int = 41
+    max_tension: float | None = None
 
     @property
     def bending_stiffness(self) -> float:

@@ -51,6 +51,7 @@ _CABLE_FIELDS = (
     "friction",
     "color",
     "vertices",
+    "max_tension",
 )
 _CABLE_CUSTOM_REQUIRED = ("length", "radius", "mass", "young")
 _FIXTURE_KEYS = (
@@ -404,7 +405,7 @@ def scenario_to_dict(s: Scenario) -> dict[str, Any]:
         base = None
     for k in _CABLE_FIELDS:
         v = getattr(cab, k)
-        if base is None or getattr(base, k) != v:
+        if v is not None and (base is None or getattr(base, k) != v):
             cable[k] = list(v) if isinstance(v, tuple) else v
 
     fixtures = []

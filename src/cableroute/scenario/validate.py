@@ -52,6 +52,7 @@ RANGES: tuple[FieldRange, ...] = (
     FieldRange("cable.damping", 0.0, 1.0, "s", "Rayleigh damping of the rod"),
     FieldRange("cable.friction", 0.0, 5.0, "", "sliding friction coefficient"),
     FieldRange("cable.vertices", 5, 401, "", "simulated resolution; time grows with it"),
+    FieldRange("cable.max_tension", 0.2, 1000.0, "N", "the robots' pulling force on the cable"),
     FieldRange("cable.color", 0.0, 1.0, "", "each RGB channel"),
     FieldRange("table.size", 0.2, 5.0, "m", "each side of the table top"),
     FieldRange("fixed_end.heading", -_TURN, _TURN, "rad", "one turn either way (+-360 deg)"),
@@ -99,6 +100,8 @@ def _range_values(s: Scenario) -> list[tuple[str, str, float]]:
         for k in ("length", "radius", "mass", "young", "poisson", "damping", "friction")
     ]
     out.append(("cable.vertices", "cable.vertices", c.vertices))
+    if c.max_tension is not None:
+        out.append(("cable.max_tension", "cable.max_tension", c.max_tension))
     out += [("cable.color", "cable.color", v) for v in c.color]
     out += [("table.size", "table.size", v) for v in s.table_size]
     out.append(("fixed_end.heading", "fixed_end.heading", s.fixed_end[2]))

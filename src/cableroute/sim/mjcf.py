@@ -20,6 +20,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cableroute.core.gripper import (
+    ARM_LENGTH,
+    ARM_RADIUS,
+    FINGER_HALF,
+    FINGERTIP_DEPTH,
+    JAW_OPEN_HALF,
+    PALM_HALF,
+    arm_z,
+    finger_x,
+    palm_z,
+)
 from cableroute.scenario.model import Scenario
 
 CABLE = "cable"
@@ -30,39 +41,9 @@ GRIPPER_NAMES = ("robot0", "robot1")
 GRIPPER_HOME = ((-0.42, 0.36, 0.30), (0.42, 0.36, 0.30))
 """Home position (x, y, z) of each gripper, table frame, m: above the far table corners."""
 
-FINGER_HALF = (0.004, 0.009, 0.022)
-"""Half-sizes of one finger box, m (x: thickness across the jaw, y: width along the cable, z: length)."""
-JAW_OPEN_HALF = 0.017
-"""Distance of each finger's inner face from the gripper axis with open jaws, m (a 3.4 cm opening:
-a small parallel gripper's stroke against a cable of at most 1.2 cm)."""
-FINGERTIP_DEPTH = 0.006
-"""How far the fingertips reach below the grasp point (the gripper frame's origin), m: the jaws
-hold a cable lying on the table at its centre line with the fingertips above the table top."""
-PALM_HALF = (0.03, 0.013, 0.008)
-"""Half-sizes of the palm box above the fingers, m."""
-ARM_RADIUS = 0.025
-"""Radius of the vertical arm link above the palm, m."""
-ARM_LENGTH = 0.25
-"""Length of the arm link, m."""
 GRIPPER_CONTACT = 'contype="2" conaffinity="1" friction="0.5 0.005 0.0001" solref="0.004 1"'
 """Contact attributes of the gripper geoms: they collide with the cable (contype/conaffinity 1),
 not with each other."""
-
-
-def finger_x(inner_half: float) -> float:
-    """Finger centre's distance from the gripper axis when its inner face is ``inner_half`` from
-    it, m."""
-    return inner_half + FINGER_HALF[0]
-
-
-def palm_z() -> float:
-    """Height of the palm centre above the grasp point, m."""
-    return -FINGERTIP_DEPTH + 2 * FINGER_HALF[2] + PALM_HALF[2]
-
-
-def arm_z() -> float:
-    """Height of the arm link's centre above the grasp point, m."""
-    return palm_z() + PALM_HALF[2] + ARM_LENGTH / 2
 
 
 @dataclass(frozen=True)

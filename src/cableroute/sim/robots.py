@@ -29,17 +29,18 @@ import numpy as np
 from numpy.typing import NDArray
 
 from cableroute.core.errors import PrimitiveError
-from cableroute.core.interfaces import GraspResult
-from cableroute.execution.config import RobotLimits
-from cableroute.sim.collision import StaticScene, clearance, first_blocked
-from cableroute.sim.mjcf import (
+from cableroute.core.gripper import (
     FINGER_HALF,
     FINGERTIP_DEPTH,
-    GRIPPER_HOME,
-    GRIPPER_NAMES,
     JAW_OPEN_HALF,
+    StaticScene,
+    clearance,
     finger_x,
 )
+from cableroute.core.interfaces import GraspResult
+from cableroute.execution.config import RobotLimits
+from cableroute.sim.collision import first_blocked
+from cableroute.sim.mjcf import GRIPPER_HOME, GRIPPER_NAMES
 from cableroute.sim.world import CableWorld
 from cableroute.sim.wrist import WristNoise, WristSensor, true_wrench
 

@@ -33,9 +33,10 @@ from cableroute.sim.sources import GroundTruthSource
 from cableroute.sim.world import CableWorld
 
 
-def motion_limits(config: ExecutionConfig) -> MotionLimits:
-    """The simulated arms' motion limits under an execution config (its robot limits)."""
-    return MotionLimits.from_robot_limits(config.robot_limits())
+def motion_limits(config: ExecutionConfig, max_tension: float | None = None) -> MotionLimits:
+    """The simulated arms' motion limits under an execution config (its robot limits, capped
+    at the cable's rated ``max_tension``, N)."""
+    return MotionLimits.from_robot_limits(config.robot_limits(max_tension))
 
 
 @dataclass(frozen=True)

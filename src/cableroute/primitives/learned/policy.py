@@ -172,7 +172,7 @@ class _LearnedPolicy:
         if not lo <= j <= hi:
             info["moved_into_span"] = j  # too near the holder or the loose end (module doc)
             j = int(np.clip(j, lo, hi))
-        clear = clear_pick_node(nodes, inp.fixtures, j, lo, hi)
+        clear = clear_pick_node(inp, j, lo, hi)
         if clear != j:
             info["pick_moved_off_post"] = j
             j = clear

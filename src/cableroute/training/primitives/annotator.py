@@ -498,6 +498,7 @@ def _inp(task: RoutingTask, step: Step, cfg: AnnotatorConfig, holder) -> Primiti
         step,
         holder_xy=holder,
         cable_radius=task.scenario.cable.radius,
+        clamp_length=task.scenario.cable.edge_length,
     )
 
 
