@@ -17,8 +17,13 @@ run such an arm would have made: the counts are exact for thresholds below the p
 Usage::
 
     MUJOCO_GL=egl python benchmarks/wrist_tension.py [--policies rule,heatmap]
-        [--scenarios paper-1,paper-2,paper-3,paper-4] [--generated 6] [--trials 3]
+        [--scenarios paper-1,paper-2,paper-3,paper-4] [--generated 6] [--hard 0] [--trials 3]
+        [--cable thin-rope-red]                  # every scenario with this cable preset
         [--save runs.pkl] [--load a.pkl,b.pkl]   # split the episodes over processes, then join
+
+``--hard N`` adds N scenarios of the hard generator from the training seeds (2000000 on, never
+the held-out suite); the last rows of the stop table cap the force-limited arms' stops (12 N
+both holding, 6 N alone, 6 N pair load) at a cable rating.
 
 Ends with one line of ``name=value`` pairs.
 """
@@ -140,6 +145,8 @@ def main() -> int:
     ap.add_argument("--policies", default="rule,heatmap")
     ap.add_argument("--scenarios", default="paper-1,paper-2,paper-3,paper-4")
     ap.add_argument("--generated", type=int, default=6, help="generated scenarios (seeds 1000+)")
+    ap.add_argument("--hard", type=int, default=0, help="hard scenarios (training seeds 2000000+)")
+    ap.add_argument("--cable", help="run every scenario with this cable preset")
     ap.add_argument("--trials", type=int, default=3, help="seeds per scenario")
     ap.add_argument("--window", type=float, default=0.02, help="stop sustain time, s")
     ap.add_argument("--thresholds", default="2,3,4,5,6,7,8,10,12,15")
@@ -153,8 +160,18 @@ def main() -> int:
                 runs += pickle.load(fh)
         return analyse(runs, args, 0.0)
 
-    scenarios: list = [s for s in args.scenarios.split(",") if s]
+    from dataclasses import replace
+
+    from cableroute.scenario.cables import get_preset
+    from cableroute.scenario.hard import generate_hard_scenario
+    from cableroute.scenario.io import load_scenario
+    from cableroute.training.pipeline import TRAIN_SEED_BASE
+
+    scenarios: list = [load_scenario(s) for s in args.scenarios.split(",") if s]
     scenarios += [generate_scenario(1000 + i, n_fixtures=(3, 6)) for i in range(args.generated)]
+    scenarios += [generate_hard_scenario(TRAIN_SEED_BASE + i) for i in range(args.hard)]
+    if args.cable:
+        scenarios = [replace(sc, cable=get_preset(args.cable)) for sc in scenarios]
     config = ExecutionConfig(closed_loop=True, force_limit=False)
     runs = []
     t0 = time.perf_counter()
@@ -178,7 +195,7 @@ def main() -> int:
                     continue
                 modes = [s.failure_mode for s in out.record.steps]
                 runs.append((rec[0].arrays(), modes))
-                name = sc if isinstance(sc, str) else sc.name
+                name = sc.name
                 print(
                     f"{policy} {name} s{seed}: success={out.record.success} steps={modes}",
                     file=sys.stderr,
@@ -256,6 +273,7 @@ def analyse(runs: list, args: argparse.Namespace, wall: float) -> int:
     rules = [(t, t, np.inf) for t in (3, 4, 5, 6, 8, 10, 12, 15)]
     rules += [(t, t, p) for t in (10, 12, 15) for p in (4, 6, 8)]
     rules += [(12, a, p) for a in (5, 6, 7, 8) for p in (6, 7)]
+    rules += [(min(12, c), min(6, c), 6) for c in (2, 3, 4, 5, 7, 8, 10)]  # the defaults, capped
     summary = {}
     for both, alone, p_max in rules:
         caught = needless = 0

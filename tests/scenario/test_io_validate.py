@@ -165,6 +165,26 @@ def test_round_trip_of_custom_cable_goal_lists_polyline_and_sections(tmp_path):
     assert back == s
 
 
+def test_a_cable_rating_round_trips_and_caps_the_force_limited_arms(tmp_path):
+    from cableroute.execution.config import ExecutionConfig
+    from cableroute.sim.task import motion_limits
+
+    doc = base_doc()
+    doc["cable"] = {"preset": "rope-blue", "max_tension": 3.5}
+    s = load_scenario(write(tmp_path, doc, "rated.toml"))
+    assert s.cable.max_tension == 3.5
+    assert scenario_to_dict(s)["cable"] == {"preset": "rope-blue", "max_tension": 3.5}
+    assert load_scenario(save_scenario(s, tmp_path / "again.toml")) == s
+    limited = ExecutionConfig(force_limit=True).robot_limits(s.cable.max_tension)
+    assert limited.stop_tension == limited.stop_tension_alone == 3.5
+    assert motion_limits(ExecutionConfig(force_limit=True), 3.5).stop_tension == 3.5
+    unrated = ExecutionConfig(force_limit=True).robot_limits(None)
+    assert (unrated.stop_tension, unrated.stop_tension_alone) == (12.0, 6.0)
+    # a rating above the configured stops changes nothing; the protective stops stay
+    assert ExecutionConfig(force_limit=True).robot_limits(50.0) == unrated
+    assert ExecutionConfig().robot_limits(3.5) == ExecutionConfig().robot_limits()
+
+
 def test_preset_with_overrides_round_trips_as_overrides(tmp_path):
     doc = base_doc()
     doc["cable"] = {"preset": "rope-blue", "length": 0.85, "vertices": 51}
@@ -491,6 +511,7 @@ MALFORMED = [
     ("cable-young", ("cable", "young"), -3e6, "cable.young", "must be in [1000, 1e+10] Pa"),
     ("cable-vertices", ("cable", "vertices"), 4, "cable.vertices", "must be in [5, 401]"),
     ("cable-poisson", ("cable", "poisson"), 0.5, "cable.poisson", "[0, 0.49]"),
+    ("cable-max-tension", ("cable", "max_tension"), 0.0, "cable.max_tension", "[0.2, 1000] N"),
     (
         "channel-gap",
         ("fixtures", 1, "gap"),

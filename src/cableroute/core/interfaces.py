@@ -61,6 +61,12 @@ class Robot(Protocol):
     """
 
     name: str
+    safety_stopped: bool
+    """Whether the last holding motion ended early in a protective (wrist force) or collision
+    stop; a real controller reports its protective stops."""
+    stop_reason: str
+    """Why the last motion stopped early: ``"force"`` (the wrist forces), ``"collision"``,
+    ``"touch"`` (a guarded descent touched down) or ``""``."""
 
     def pick(
         self,

@@ -237,7 +237,8 @@ def protocol_text(cfg: EvalConfig) -> str:
     )
     stop = f"{robot.stop_tension:g} N of cable tension at a wrist force/torque sensor{alone}{pair}"
     arms = (
-        f"force-limited arms (a holding motion stops at {stop})"
+        f"force-limited arms (a holding motion stops at {stop}, or at the cable's rated "
+        "tension where it is lower)"
         if ex.force_limit
         else f"arms with a protective stop at {stop}"
     )

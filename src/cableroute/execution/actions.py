@@ -67,6 +67,18 @@ def carry_height(
     return max(lift, need) if lift is not None else (need or None)
 
 
+GIVE_STEP = 0.03
+"""m: when a carry stops on the wrist forces while the other arm holds the cable, the holding
+arm moves this far along the pull it feels (compliant holding), and the carry goes on."""
+
+GIVE_TRIES = 2
+"""How many times the holding arm gives before the carry is left where it stopped."""
+
+GIVE_MIN_PULL = 1.0
+"""N: the holding arm gives only along a pull at least this strong (below, the reading's
+direction is the sensor's noise)."""
+
+
 @dataclass(frozen=True)
 class ActionOutcome:
     """What executing one action did.
@@ -74,10 +86,46 @@ class ActionOutcome:
     Attributes:
         grasp: the pick's result.
         lifted_height: the observed cable height the jaws closed at (None: table level).
+        gave: how far the holding arm moved in after the carry stopped on the wrist forces, m.
     """
 
     grasp: GraspResult
     lifted_height: float | None = None
+    gave: float = 0.0
+
+
+def give_and_carry_on(
+    robots: Sequence[Robot], mover: int, place_xy: Sequence[float], lift: float | None
+) -> float:
+    """After robot ``mover``'s carry stopped on its wrist forces while another arm holds the
+    cable: that arm yields :data:`GIVE_STEP` along the force its own wrist feels (the pull of
+    the span between the two grasps), then the carry goes on to ``place_xy``; at most
+    :data:`GIVE_TRIES` times. Returns the distance given, m (0: nothing to do).
+
+    The paper's holding arm keeps still, and a tension stop leaves the cable short of its
+    place (failure mode B); pulling on instead over-stretches it (mode A). Moving the holder
+    in gives the carrying arm the length it lacks, at the cost of the held span's grip on the
+    fixture before it (docs/decisions.md, "The holding arm gives").
+    """
+    robot = robots[mover]
+    gave = 0.0
+    for _ in range(GIVE_TRIES):
+        holders = [r for i, r in enumerate(robots) if i != mover and r.holding]
+        if not (robot.holding and robot.safety_stopped and robot.stop_reason == "force"):
+            break
+        if not holders:
+            break
+        holder = holders[0]
+        pull = np.asarray(holder.wrist_force(), dtype=float)[:2]
+        size = float(np.linalg.norm(pull))
+        if not (np.isfinite(size) and size >= GIVE_MIN_PULL):
+            break
+        here = np.asarray(holder.position, dtype=float)
+        to = here[:2] + GIVE_STEP * pull / size
+        holder.move(np.array([[to[0], to[1], here[2]]]))
+        gave += GIVE_STEP
+        robot.place(float(place_xy[0]), float(place_xy[1]), lift)
+    return gave
 
 
 def execute_action(
@@ -86,6 +134,7 @@ def execute_action(
     nodes: NDArray[np.float64],
     lift_heights: Mapping[str, float],
     posts: Sequence[FixturePoint] = (),
+    give: bool = False,
 ) -> ActionOutcome:
     """Pick, carry and place one action with robot ``action.robot``.
 
@@ -96,6 +145,8 @@ def execute_action(
         lift_heights: carrying height of each primitive kind, m.
         posts: the fixture points (a cross/insert is carried over the tallest it passes,
             :func:`carry_height`).
+        give: a cross/insert whose carry stops on the wrist forces while the other arm holds
+            makes that arm give (:func:`give_and_carry_on`; force-limited arms).
 
     Returns:
         The grasp result and the pick height used; on a failed grasp nothing else moved.
@@ -111,9 +162,12 @@ def execute_action(
     if not grasp.success:
         return ActionOutcome(grasp, height)
     robot.place(action.place_xy[0], action.place_xy[1], lift)
+    gave = 0.0
+    if give and not action.hold_after:
+        gave = give_and_carry_on(robots, action.robot, action.place_xy, lift)
     if action.hold_after:
         robot.hold()
-    return ActionOutcome(grasp, height)
+    return ActionOutcome(grasp, height, gave)
 
 
 def release_all(

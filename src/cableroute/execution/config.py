@@ -82,7 +82,10 @@ class ExecutionConfig:
         settle_time: time the cable is left to settle after both grippers let go, s.
         force_limit: force-limited arms (beyond the paper): a holding motion stops, yields
             back until the tension eases and puts the cable down once the tension at the arm's wrist reaches
-            ``force_limit_tension``; closed loop then re-plans from where the cable lies.
+            ``force_limit_tension``, and when a cross or insert stops so while the other arm
+            holds, that arm gives along the pull it feels and the carry goes on
+            (:func:`~cableroute.execution.actions.give_and_carry_on`); closed loop then
+            re-plans from where the cable lies.
             Without it the arms keep their protective stops (:data:`PROTECTIVE_TENSION`,
             :data:`PROTECTIVE_PAIR_LOAD`).
         force_limit_tension: wrist tension at which a force-limited arm stops while both

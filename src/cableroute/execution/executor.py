@@ -211,10 +211,17 @@ class Executor:
             rec.actions.append(action.to_dict())
             far_off = far_off or action.far_off
             done = execute_action(
-                self.robots, action, obs.nodes, self.config.lift_heights, self.fixture_points
+                self.robots,
+                action,
+                obs.nodes,
+                self.config.lift_heights,
+                self.fixture_points,
+                give=self.config.force_limit,
             )
             grasp = done.grasp
-            rec.grasps.append({**asdict(grasp), "lifted_height": done.lifted_height})
+            rec.grasps.append(
+                {**asdict(grasp), "lifted_height": done.lifted_height, "gave": done.gave}
+            )
             if not grasp.success:
                 far_off = True
                 rec.detail = grasp.message

@@ -91,7 +91,7 @@ class RoutingTask:
         self.scenario = trial_scenario(scenario, seed) if jitter else scenario
         self.world = CableWorld(self.scenario)
         self.robots: tuple[SimRobot, SimRobot] = make_robots(
-            self.world, motion_limits(self.config), seed=seed
+            self.world, motion_limits(self.config, self.scenario.cable.max_tension), seed=seed
         )
         self._camera_size = camera_size
         self._depth_noise = depth_noise
@@ -188,7 +188,12 @@ class RoutingTask:
         """
         seen = self.observe().nodes if nodes is None else nodes
         return execute_action(
-            self.robots, action, seen, self.config.lift_heights, self.fixture_points
+            self.robots,
+            action,
+            seen,
+            self.config.lift_heights,
+            self.fixture_points,
+            give=self.config.force_limit,
         )
 
     def release_all(self) -> None:

@@ -1,0 +1,98 @@
+"""The one pick-move-place implementation: the holding arm gives when a carry stops."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from cableroute.core.interfaces import GraspResult, PrimitiveAction
+from cableroute.execution.actions import GIVE_STEP, GIVE_TRIES, execute_action
+
+
+class FakeArm:
+    """A robot whose carries stop on the wrist force ``stops`` times, then finish."""
+
+    def __init__(self, name: str, position, pull=(0.0, 0.0, 0.0), stops: int = 0):
+        self.name = name
+        self._pos = np.array(position, dtype=float)
+        self._pull = np.array(pull, dtype=float)
+        self.stops = stops
+        self.holding = False
+        self.safety_stopped = False
+        self.stop_reason = ""
+        self.places: list[tuple[float, float]] = []
+        self.moves: list[np.ndarray] = []
+
+    def pick(self, x, y, yaw, lift=None, height=None) -> GraspResult:
+        self.holding = True
+        self._pos = np.array([x, y, 0.07])
+        return GraspResult(True, "", (x, y), 5)
+
+    def place(self, x, y, lift=None) -> None:
+        self.places.append((x, y))
+        stopped = self.stops > 0
+        self.stops -= stopped
+        self.safety_stopped, self.stop_reason = stopped, "force" if stopped else "touch"
+
+    def move(self, path) -> None:
+        self.moves.append(np.asarray(path, dtype=float))
+        self._pos = np.asarray(path, dtype=float)[-1]
+
+    def hold(self) -> None: ...
+
+    def release(self) -> None:
+        self.holding = False
+
+    @property
+    def position(self) -> np.ndarray:
+        return self._pos.copy()
+
+    def wrist_force(self) -> np.ndarray:
+        return self._pull.copy()
+
+
+def _cross() -> PrimitiveAction:
+    return PrimitiveAction("cross", 1, (0.1, 0.0), 0.0, (0.1, 0.05), 20, hold_after=False)
+
+
+def _nodes() -> np.ndarray:
+    x = np.linspace(-0.3, 0.5, 50)
+    return np.column_stack([x, np.zeros(50), np.full(50, 0.006)])
+
+
+def test_a_stopped_carry_makes_the_holder_give_along_its_pull_and_carries_on() -> None:
+    holder = FakeArm("robot0", (0.0, 0.0, 0.006), pull=(3.0, 4.0, 0.0))
+    holder.holding = True
+    mover = FakeArm("robot1", (0.4, 0.3, 0.3), stops=1)
+    done = execute_action([holder, mover], _cross(), _nodes(), {"cross": 0.07}, give=True)
+    assert done.grasp.success and done.gave == GIVE_STEP
+    assert len(mover.places) == 2 and mover.places[-1] == (0.1, 0.05)  # carried on to its place
+    step = holder.moves[0][-1] - np.array([0.0, 0.0, 0.006])
+    np.testing.assert_allclose(step, GIVE_STEP * np.array([0.6, 0.8, 0.0]), atol=1e-12)
+
+
+def test_the_holder_gives_at_most_a_few_times_and_never_without_a_pull() -> None:
+    holder = FakeArm("robot0", (0.0, 0.0, 0.006), pull=(5.0, 0.0, 0.0))
+    holder.holding = True
+    mover = FakeArm("robot1", (0.4, 0.3, 0.3), stops=10)
+    done = execute_action([holder, mover], _cross(), _nodes(), {"cross": 0.07}, give=True)
+    assert done.gave == GIVE_TRIES * GIVE_STEP and len(mover.places) == 1 + GIVE_TRIES
+    # a pull within the sensor's noise gives no direction: nothing moves
+    weak = FakeArm("robot0", (0.0, 0.0, 0.006), pull=(0.3, 0.0, 0.0))
+    weak.holding = True
+    mover = FakeArm("robot1", (0.4, 0.3, 0.3), stops=1)
+    assert execute_action([weak, mover], _cross(), _nodes(), {"cross": 0.07}, give=True).gave == 0.0
+    assert weak.moves == [] and len(mover.places) == 1
+    # nobody holds: a stopped carry stays where it stopped
+    alone = FakeArm("robot0", (0.0, 0.0, 0.3))
+    mover = FakeArm("robot1", (0.4, 0.3, 0.3), stops=1)
+    assert (
+        execute_action([alone, mover], _cross(), _nodes(), {"cross": 0.07}, give=True).gave == 0.0
+    )
+
+
+def test_arms_without_the_force_limit_never_give() -> None:
+    holder = FakeArm("robot0", (0.0, 0.0, 0.006), pull=(5.0, 0.0, 0.0))
+    holder.holding = True
+    mover = FakeArm("robot1", (0.4, 0.3, 0.3), stops=1)
+    assert execute_action([holder, mover], _cross(), _nodes(), {"cross": 0.07}).gave == 0.0
+    assert holder.moves == [] and len(mover.places) == 1
