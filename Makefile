@@ -26,7 +26,7 @@ bench: setup
 
 # The README's results: every suite with the three methods into out/results (resumable: run
 # again after an interruption), archived into docs/results (gzipped records + eval_info.json),
-# then the summary table written into README.md. About 3 h on 2 cores; a smaller run:
+# then the summary table written into README.md. 3 to 7 h on 2 cores (the machine decides); a smaller run:
 # `make results RANDOM_COUNT=60 HARD_COUNT=60` (raise the counts later: finished trials are kept).
 RUNS := out/results
 SUITES := table1 table2 random hard

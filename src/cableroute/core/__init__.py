@@ -5,5 +5,5 @@ What a user with a real robot and camera needs without MuJoCo or torch:
 :mod:`~cableroute.core.planning` (one sign flip per step, fixed end first),
 :mod:`~cableroute.core.interfaces` (``Robot``, ``Camera``, ``StateSource``, ``MaskPredictor``,
 ``Policy``), :mod:`~cableroute.core.types`, :mod:`~cableroute.core.camera_model`,
-:mod:`~cableroute.core.geometry`, :mod:`~cableroute.core.errors`.
+:mod:`~cableroute.core.gripper`, :mod:`~cableroute.core.geometry`, :mod:`~cableroute.core.errors`.
 """

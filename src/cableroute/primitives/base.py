@@ -28,7 +28,6 @@ from numpy.typing import ArrayLike, NDArray
 from cableroute.core.errors import PrimitiveError
 from cableroute.core.geometry import polyline_lengths, tangents
 from cableroute.core.gripper import (
-    FINGER_HALF,
     FINGERTIP_DEPTH,
     JAW_OPEN_HALF,
     StaticScene,
@@ -245,9 +244,10 @@ def clear_pick_node(inp: PrimitiveInput, node: int, lo: int = 1, hi: int | None 
     return int(max(gaps, key=lambda k: (gaps[k], -abs(k - node))))
 
 
-CLAMP_GRIP_MARGIN = FINGER_HALF[1] + 0.006
-"""m: a pick stays this far along the cable beyond the clamped length (the fingers' half width
-and the estimate's error): jaws that close over the clamped edge hold nothing they can move."""
+CLAMP_GRIP_MARGIN = 0.006
+"""m: a pick stays this far along the cable beyond the clamped length (the estimate's error):
+jaws that close over the clamped edge hold nothing they can move. The jaws take the cable
+where it crosses their centre, so their width needs no room."""
 
 
 def first_free_node(inp: PrimitiveInput) -> int:

@@ -84,6 +84,7 @@ PRESETS: dict[str, CableSpec] = {
         young=4.0e5,
         friction=0.5,
         color=(0.80, 0.10, 0.10),
+        max_tension=5.0,
     ),
     "usb-red": CableSpec(
         "usb-red",
@@ -94,9 +95,12 @@ PRESETS: dict[str, CableSpec] = {
         poisson=0.35,
         friction=0.4,
         color=(0.75, 0.05, 0.08),
+        max_tension=7.0,
     ),
 }
-"""The seven cables of the paper's Table II."""
+"""The seven cables of the paper's Table II. The thin rope and the USB cable carry a rating
+(``max_tension``): at the force-limited arms' 12 N they over-stretch (docs/decisions.md, "Cable
+ratings")."""
 
 DEFAULT_PRESET = "rope-red"
 
