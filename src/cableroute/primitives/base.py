@@ -206,19 +206,25 @@ PICK_MARGIN = 0.004
 nodes' error); nearer, its descent may stop on the post (failure mode C)."""
 
 
-def pick_clearance(inp: PrimitiveInput, node: int) -> float:
-    """Smallest distance, m, between the open gripper (fingers, palm, arm link;
-    :mod:`cableroute.core.gripper`) at the bottom of a pick at ``node`` and the posts (their
-    real radii and heights): negative where the descent would run into a post."""
-    pts = inp.nodes
-    z = max(float(pts[node, 2]), float(inp.cable_radius), FINGERTIP_DEPTH + 0.001)
-    tcp = np.array([[pts[node, 0], pts[node, 1], z]])
-    rot = pick_yaw_at(pts, node) - math.pi / 2  # the jaw closes across the cable
-    scene = StaticScene(
+def _post_scene(inp: PrimitiveInput) -> StaticScene:
+    """The posts of ``inp`` as obstacles for the gripper (their real radii and heights)."""
+    return StaticScene(
         np.asarray(inp.fixtures, dtype=float).reshape(-1, 2),
         np.array([p.radius for p in inp.fixture_points], dtype=float),
         np.array([p.height for p in inp.fixture_points], dtype=float),
     )
+
+
+def pick_clearance(inp: PrimitiveInput, node: int, scene: StaticScene | None = None) -> float:
+    """Smallest distance, m, between the open gripper (fingers, palm, arm link;
+    :mod:`cableroute.core.gripper`) at the bottom of a pick at ``node`` and the posts (their
+    real radii and heights; ``scene``: them, built once by the caller): negative where the
+    descent would run into a post."""
+    pts = inp.nodes
+    z = max(float(pts[node, 2]), float(inp.cable_radius), FINGERTIP_DEPTH + 0.001)
+    tcp = np.array([[pts[node, 0], pts[node, 1], z]])
+    rot = pick_yaw_at(pts, node) - math.pi / 2  # the jaw closes across the cable
+    scene = _post_scene(inp) if scene is None else scene
     return float(clearance(tcp, rot, JAW_OPEN_HALF, scene, posts_only=True)[0])
 
 
@@ -232,11 +238,12 @@ def clear_pick_node(inp: PrimitiveInput, node: int, lo: int = 1, hi: int | None 
     lo = max(lo, 0)
     if len(inp.fixture_points) == 0 or lo > hi:
         return node
+    scene = _post_scene(inp)
     gaps: dict[int, float] = {}
     for step in range(inp.nodes.shape[0]):
         for k in (node - step, node + step) if step else (node,):
-            if lo <= k <= hi and k not in gaps:
-                gaps[k] = pick_clearance(inp, k)
+            if lo <= k <= hi:
+                gaps[k] = pick_clearance(inp, k, scene)
                 if gaps[k] >= PICK_MARGIN:
                     return int(k)
     if not gaps:
