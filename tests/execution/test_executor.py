@@ -275,3 +275,26 @@ def test_a_cross_is_carried_over_the_tallest_post_it_passes():
     assert carry_height(cross, lifts, [far]) == pytest.approx(0.07)
     stretch = PrimitiveAction("stretch", 0, (0.1, -0.05), 0.0, (0.1, 0.06), 30, True)
     assert carry_height(stretch, lifts, [tall]) == pytest.approx(0.025)  # a stretch goes round
+
+
+@pytest.mark.parametrize(("held_strain", "mode"), [(0.15, "A"), (0.02, None)])
+def test_a_simulation_breaking_under_an_overstretched_cable_is_mode_a(
+    monkeypatch, held_strain, mode
+):
+    from cableroute.core.errors import SimulationError
+    from cableroute.execution.records import EpisodeRecord
+
+    world = CableWorld(straight_scenario(FixtureSpec("A", "single", (0.0, 0.04), (-1,))))
+    ex = make_executor(world)
+    ex._monitor = lambda: {"sustained_held_strain": held_strain, "sustained_held_fixture_force": 1}
+
+    def breaks(*args, **kwargs):
+        raise SimulationError("simulation unstable at t=1.000s: cable vertex speed 9.0 m/s")
+
+    for robot in ex.robots:
+        monkeypatch.setattr(robot, "pick", breaks)
+    rec = ex.run(EpisodeRecord("t", "rule", "ground_truth", False, [-1], ["A"]))
+    assert rec.error.startswith("SimulationError") and not rec.success
+    assert rec.failure_mode == mode
+    if mode == "A":
+        assert "strain 15.0%" in rec.failure_detail and "vertex speed" in rec.failure_detail

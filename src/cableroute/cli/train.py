@@ -107,6 +107,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     lab.add_argument("--every", type=argtypes.positive, default=1, help="use every N-th frame")
     lab.add_argument(
+        "--net-labels",
+        action="store_true",
+        help="--frames: add the starting weights' predictions to every label (keeps what they "
+        "already find, e.g. cables of the table's own hue)",
+    )
+    lab.add_argument(
         "--gt", default=None, help="ground-truth masks of the frames: measure the held-out split"
     )
     seg.add_argument(
@@ -342,6 +348,7 @@ def _run_segmentation(args: argparse.Namespace, command: str) -> int:
             lr=args.lr,
             val_fraction=0.2 if args.val_fraction is None else args.val_fraction,
             every=args.every,
+            net_labels=args.net_labels,
             gt=args.gt,
             seed=args.seed,
             threads=args.threads,

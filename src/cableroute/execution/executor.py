@@ -39,7 +39,13 @@ from cableroute.core.spatial import spatial_state
 from cableroute.core.types import FixturePoint
 from cableroute.execution.actions import execute_action, release_all
 from cableroute.execution.config import ExecutionConfig
-from cableroute.execution.judge import Verdict, classify_step, episode_success, judge_route
+from cableroute.execution.judge import (
+    Verdict,
+    classify_step,
+    episode_success,
+    judge_route,
+    overstretched,
+)
 from cableroute.execution.records import EpisodeRecord, StepRecord, decisive_failure
 from cableroute.primitives.base import (
     channel_posts,
@@ -268,7 +274,9 @@ class Executor:
 
         Errors a trial can run into (unstable simulation, impossible goal, a primitive that
         cannot act) end the episode with ``record.error`` set and ``success=False``; after a
-        ``SimulationError`` no failure mode is given (the physics, not the routing, failed).
+        ``SimulationError`` no failure mode is given (the physics, not the routing, failed),
+        unless the held cable had already been over-stretched in that step (sustained, as
+        the judge rules): then it is mode A, its detail naming the load and the error.
         """
         t0 = time.perf_counter()
         try:
@@ -291,9 +299,14 @@ class Executor:
             record.success = episode_success(verdict, record.steps)
         broken = record.error.startswith(SimulationError.__name__)
         if not record.success and record.failure_mode is None:
-            # a broken simulation says nothing about the routing: an error, never a failure mode
+            # a broken simulation says nothing about the routing (an error, no failure mode),
+            # unless the robots had already over-stretched the cable before it broke
             failed = None if broken else decisive_failure(record.steps)
-            if failed is not None:
+            overstretched_first = self._overstretched_before_break() if broken else ""
+            if overstretched_first:
+                record.failure_mode = "A"
+                record.failure_detail = f"{overstretched_first}; then {record.error}"
+            elif failed is not None:
                 record.failure_mode = failed.failure_mode
                 record.failure_detail = failed.detail
             elif record.error:
@@ -307,6 +320,21 @@ class Executor:
                 )
         record.wall_time = time.perf_counter() - t0
         return record
+
+    def _overstretched_before_break(self) -> str:
+        """Why the step during which the simulation broke had already over-stretched the
+        cable (its sustained held load, :func:`~cableroute.execution.judge.overstretched`),
+        or ``""``."""
+        if self._monitor is None:
+            return ""
+        try:
+            reading = self._monitor()
+        except CableRouteError:
+            return ""
+        if reading is None:
+            return ""
+        values = reading.to_dict() if hasattr(reading, "to_dict") else dict(reading)
+        return overstretched(values, self.config.limits)
 
     def _append(self, record: EpisodeRecord, rec: StepRecord) -> None:
         rec.number = len(record.steps) + 1

@@ -41,7 +41,7 @@ class CableSpec:
     mass: float = 0.06
     young: float = 4.0e5
     poisson: float = 0.3
-    damping: float = 0.002
+    damping: float = 0.02
     friction: float = 0.6
     color: RGB = (0.85, 0.08, 0.08)
     vertices: int = 41

@@ -9,6 +9,7 @@ import pytest
 import torch
 
 from cableroute.cli.main import main
+from cableroute.core.errors import PerceptionError
 from cableroute.perception.image_io import write_mask, write_rgb
 from cableroute.perception.segmenter import Segmenter
 from cableroute.training.segmentation.data import synthetic_frame
@@ -70,3 +71,8 @@ def test_cli_reports_a_clear_error_for_frames_without_a_cable(tmp_path, capsys):
     )
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "no cable colour" in err[0]
+
+
+def test_net_labels_need_starting_weights(tmp_path) -> None:
+    with pytest.raises(PerceptionError, match="net labels need starting weights"):
+        train_on_own_frames(tmp_path / "rec", tmp_path / "out", init="scratch", net_labels=True)

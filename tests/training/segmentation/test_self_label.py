@@ -123,3 +123,33 @@ def test_prepare_user_frames_writes_a_labelled_data_set(tmp_path) -> None:
     assert rep.labelled == 5 and (tmp_path / "bgdata" / "background.png").is_file()
     with pytest.raises(PerceptionError, match="labelling method"):
         prepare_user_frames(src, tmp_path / "x", method="magic")
+
+
+def test_net_labels_add_what_the_starting_weights_find(tmp_path) -> None:
+    # a red wire (the colour filter finds it) and a green wire of the mat's own hue (it cannot)
+    red, t_red, bg = _recording(4, (220, 40, 40))
+    green, t_green, _ = _recording(4, (60, 150, 50), table=bg, seed=3)
+    frames = [np.where(tg[..., None], g, r) for r, g, tg in zip(red, green, t_green, strict=True)]
+    src = tmp_path / "rec"
+    for i, f in enumerate(frames):
+        write_rgb(src / f"shot_{i}.png", f)
+
+    class GreenWireNet:  # stands in for a Segmenter that already finds the green wire
+        def __init__(self) -> None:
+            self.calls = 0
+
+        def predict(self, rgb: np.ndarray) -> np.ndarray:
+            self.calls += 1
+            return t_green[self.calls - 1]
+
+    plain = prepare_user_frames(src, tmp_path / "plain", cable_color="red")
+    net = GreenWireNet()
+    rep = prepare_user_frames(src, tmp_path / "net", cable_color="red", net=net)
+    assert net.calls == 4 and "net_labels" in rep.details
+    assert "net_labels" not in plain.details
+    for i in range(4):
+        without = read_mask(tmp_path / "plain" / "masks" / f"{i:06d}.png")
+        with_net = read_mask(tmp_path / "net" / "masks" / f"{i:06d}.png")
+        assert _iou(without, t_green[i]) < 0.1  # the filter misses the green wire
+        assert (with_net & t_green[i]).sum() == t_green[i].sum()  # the net's pixels are kept
+        assert (with_net & without).sum() == without.sum()  # and so are the filter's

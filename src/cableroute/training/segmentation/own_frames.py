@@ -95,6 +95,7 @@ def train_on_own_frames(
     crop: tuple[int, int] = (256, 256),
     val_fraction: float = 0.2,
     every: int = 1,
+    net_labels: bool = False,
     gt: str | Path | None = None,
     seed: int = 0,
     threads: int = 1,
@@ -109,6 +110,8 @@ def train_on_own_frames(
         out_dir: output folder: ``data/`` (labelled frames), ``checkpoints/``, ``unet_seg.*``.
         method: ``"color"`` or ``"background"`` (see :func:`.self_label.prepare_user_frames`).
         cable_color, hsv, n_colors, background, every: labeller options.
+        net_labels: add the starting weights' own predictions to every label (keeps what
+            they already segment, e.g. wires of the table's hue; needs ``init`` weights).
         init: ``"shipped"`` (default), ``"scratch"`` or a path to weights.
         epochs: training epochs.
         samples_per_epoch: augmented crops per epoch (the frames are repeated to reach it).
@@ -132,6 +135,13 @@ def train_on_own_frames(
     t0 = time.perf_counter()
     out = Path(out_dir)
     data = out / "data"
+    net = None
+    if net_labels:
+        if str(init) == "scratch":
+            raise PerceptionError("net labels need starting weights (init 'shipped' or a path)")
+        from cableroute.perception.segmenter import Segmenter
+
+        net = Segmenter.default() if str(init) == "shipped" else Segmenter.from_checkpoint(init)
     labels = prepare_user_frames(
         frames,
         data,
@@ -141,6 +151,7 @@ def train_on_own_frames(
         n_colors=n_colors,
         background=background,
         every=every,
+        net=net,
     )
     meta = read_meta(data)
     h, w = meta["frame_size"]

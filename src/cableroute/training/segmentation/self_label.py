@@ -424,6 +424,7 @@ def prepare_user_frames(
     background: str | Path | NDArray[np.uint8] | None = None,
     every: int = 1,
     min_pixels: int = 50,
+    net: Any = None,
 ) -> LabelReport:
     """Label a recording and write it as a segmentation data set.
 
@@ -439,6 +440,9 @@ def prepare_user_frames(
             required for ``method="background"``.
         every: use every ``every``-th frame (of a folder or video).
         min_pixels: frames with fewer cable pixels get no mask (left out of training).
+        net: a :class:`~cableroute.perception.segmenter.Segmenter` whose predictions are
+            added to every label (what the starting weights already find, kept while the
+            labeller adds its cable's pixels), or None.
 
     Returns:
         A :class:`LabelReport`.
@@ -487,10 +491,14 @@ def prepare_user_frames(
     else:
         raise PerceptionError(f"unknown labelling method {method!r}; use 'color' or 'background'")
 
+    if net is not None:
+        details["net_labels"] = "the starting weights' predictions added to every label"
     labelled = 0
     for i, rgb in enumerate(frames):
         write_frame(out, i, rgb)
         m = label(rgb)
+        if net is not None:
+            m = m | net.predict(rgb)
         path = out / "masks" / f"{i:06d}.png"
         if int(m.sum()) >= min_pixels:
             write_mask(path, m)
