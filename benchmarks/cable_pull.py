@@ -15,7 +15,7 @@ edge strain runs more than 3 points ahead of the mean (``-``: no yield up to ``-
 Usage::
 
     MUJOCO_GL=egl python benchmarks/cable_pull.py [--cables thin-rope-red,rope-red]
-        [--compare 0.002] [--pull 0.12]
+        [--scenario my_scenario.toml] [--compare 0.002,0.02] [--pull 0.12]
 
 Ends with one line of ``name=value`` pairs.
 """
@@ -105,16 +105,23 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--cables", default=",".join(PRESETS), help="comma-separated presets")
     ap.add_argument(
-        "--compare", default="0.002", help="comma-separated rod dampings to run beside, s"
+        "--compare", default="0.002,0.02", help="comma-separated rod dampings to run beside, s"
+    )
+    ap.add_argument(
+        "--scenario", default=None, help="also pull the cable of this scenario (file or name)"
     )
     ap.add_argument("--pull", type=float, default=0.12, help="pull distance, m")
     args = ap.parse_args()
     compare = [float(v) for v in args.compare.split(",") if v]
-    names = [c for c in args.cables.split(",") if c]
+    cables = [PRESETS[c] for c in args.cables.split(",") if c]
+    if args.scenario:
+        from cableroute.scenario.io import load_scenario
+
+        cables.append(load_scenario(args.scenario).cable)
     summary = {}
     print(f"{'cable':15s} {'damping s':>9s} {'T@5% N':>7s} {'T@10% N':>8s} {'yield N':>8s}")
-    for name in names:
-        base = PRESETS[name]
+    for base in cables:
+        name = base.name
         for damping in [base.damping, *[d for d in compare if d != base.damping]]:
             rows = pull(replace(base, damping=damping), args.pull)
             t5, t10, ty = at_strain(rows, 0.05), at_strain(rows, 0.10), yield_tension(rows)

@@ -25,10 +25,24 @@ def test_summary_has_a_row_per_folder_and_a_column_per_policy(tmp_path):
         + [row("paper-1", "heatmap", "success", s) for s in range(2)],
     )
     table = results_summary([a])
-    assert table.headers == ("Evaluation", "Heatmap", "Rule-based")
+    assert table.headers == ("Evaluation", "Heatmap", "Rule-based", "Episodes/min")
     assert table.rows[0][0].startswith("custom: estimated, closed, force-limited")
     assert table.rows[0][1].startswith("2/2 [")
     assert table.rows[0][2].startswith("1/2 [") and table.rows[0][2].endswith("A1")
+    assert table.rows[0][3] == ""  # its eval_info records no run
+
+
+def test_summary_gives_the_episodes_per_minute_of_each_suite(tmp_path):
+    from cableroute.evaluation.results import read_info
+
+    a = _folder(tmp_path / "a", [row("paper-1", "rule", "success", 0)])
+    info = read_info(a / "eval_info.json")
+    info["runs"] = [
+        {"n_run": 30, "elapsed": 200.0, "workers": 2},
+        {"n_run": 10, "elapsed": 100.0, "workers": 2},
+    ]
+    write_info(a / "eval_info.json", info)
+    assert results_summary([a]).rows[0][-1] == "8.0 (2 workers)"
 
 
 def test_readme_block_is_replaced_and_missing_markers_are_an_error(tmp_path):

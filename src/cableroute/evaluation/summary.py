@@ -3,7 +3,8 @@
 One row per evaluation folder (its suite and configuration from ``eval_info.json``; a folder of
 ``hard`` trials adds one row per scenario family), one column per policy: successes, the 95 % Wilson interval and the failure modes, every record counted by
 the strict judge (older records re-judged from their final nodes,
-:mod:`cableroute.evaluation.rejudge`). ``cableroute report --summary DIR... --readme README.md``
+:mod:`cableroute.evaluation.rejudge`); a last column gives the suite's episodes per minute
+and workers (from its runs). ``cableroute report --summary DIR... --readme README.md``
 writes it between the README's ``<!-- results:begin -->`` / ``<!-- results:end -->`` markers.
 """
 
@@ -78,6 +79,19 @@ def _provenance(infos: Sequence[dict[str, Any]]) -> str:
     return f"Measured with cableroute {', '.join(versions)} and MuJoCo {', '.join(mujoco)}{when}."
 
 
+def _throughput(info: dict[str, Any]) -> str:
+    """Episodes per minute over a folder's runs (trials run / elapsed time) and the workers
+    they ran on, from its ``eval_info.json``; ``""`` where the runs do not say."""
+    runs = [r for r in info.get("runs", []) if isinstance(r, dict)]
+    done = sum(int(r.get("n_run") or 0) for r in runs)
+    elapsed = sum(float(r.get("elapsed") or 0.0) for r in runs)
+    if done <= 0 or elapsed <= 0.0:
+        return ""
+    workers = sorted({str(r["workers"]) for r in runs if r.get("workers")})
+    on = f" ({'/'.join(workers)} workers)" if workers else ""
+    return f"{60.0 * done / elapsed:.1f}{on}"
+
+
 def results_summary(folders: Sequence[str | Path]) -> Table:
     """One row per evaluation folder, one column per policy (module doc).
 
@@ -111,23 +125,24 @@ def results_summary(folders: Sequence[str | Path]) -> Table:
         policies += [p for p in by_policy if p not in policies]
         info = read_info(src) or {}
         infos.append(info)
-        per_folder.append((_label(info, Path(folder)), by_policy))
+        per_folder.append((_label(info, Path(folder)), by_policy, _throughput(info)))
         for family in (f for f in HARD_FAMILIES if f in by_family):
-            per_folder.append((f"- hard, {family.replace('_', ' ')}", by_family[family]))
+            per_folder.append((f"- hard, {family.replace('_', ' ')}", by_family[family], ""))
     order = [p for p in POLICY_ORDER if p in policies] + [
         p for p in policies if p not in POLICY_ORDER
     ]
-    for label, by_policy in per_folder:
-        lines.append((label, *(_cell(by_policy.get(p, [])) for p in order)))
+    for label, by_policy, rate in per_folder:
+        lines.append((label, *(_cell(by_policy.get(p, [])) for p in order), rate))
     notes.insert(
         0,
         "Successes / trials [95 % Wilson interval], then the failed trials' modes: A "
         "over-stretching, B slack or not routed, C far-off prediction or missed grasp, D wrongly "
-        "estimated state; other: the episode stopped on an error. " + _provenance(infos),
+        "estimated state; other: the episode stopped on an error. Episodes/min: all "
+        "policies' trials of the suite over its wall time. " + _provenance(infos),
     )
     return Table(
         title="Results (simulation, strict judge)",
-        headers=("Evaluation", *(METHOD_NAMES.get(p, p) for p in order)),
+        headers=("Evaluation", *(METHOD_NAMES.get(p, p) for p in order), "Episodes/min"),
         rows=tuple(lines),
         notes=tuple(notes),
     )

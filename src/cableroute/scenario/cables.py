@@ -41,7 +41,7 @@ class CableSpec:
     mass: float = 0.06
     young: float = 4.0e5
     poisson: float = 0.3
-    damping: float = 0.02
+    damping: float = 0.002
     friction: float = 0.6
     color: RGB = (0.85, 0.08, 0.08)
     vertices: int = 41
@@ -82,6 +82,7 @@ PRESETS: dict[str, CableSpec] = {
         radius=0.0035,
         mass=0.025,
         young=4.0e5,
+        damping=0.02,
         friction=0.5,
         color=(0.80, 0.10, 0.10),
         max_tension=5.0,
@@ -100,7 +101,8 @@ PRESETS: dict[str, CableSpec] = {
 }
 """The seven cables of the paper's Table II. The thin rope and the USB cable carry a rating
 (``max_tension``): at the force-limited arms' 12 N they over-stretch (docs/decisions.md, "Cable
-ratings")."""
+ratings"). The thin rope's rod is damped 10x more than the default: with 0.002 s it yields
+near 5 N, a numerical instability (docs/cables.md, "Stretch under tension")."""
 
 DEFAULT_PRESET = "rope-red"
 
