@@ -115,9 +115,13 @@ def main() -> int:
     compare = [float(v) for v in args.compare.split(",") if v]
     cables = [PRESETS[c] for c in args.cables.split(",") if c]
     if args.scenario:
+        from cableroute.core.errors import CableRouteError
         from cableroute.scenario.io import load_scenario
 
-        cables.append(load_scenario(args.scenario).cable)
+        try:
+            cables.append(load_scenario(args.scenario).cable)
+        except CableRouteError as exc:
+            ap.error(str(exc))
     summary = {}
     print(f"{'cable':15s} {'damping s':>9s} {'T@5% N':>7s} {'T@10% N':>8s} {'yield N':>8s}")
     for base in cables:

@@ -254,9 +254,9 @@ class Executor:
             for i in range(len(true_after))
             if i != step.fixture_index and int(true_after[i]) != rec.state_before[i]
         ]
-        reading = self._monitor() if self._monitor is not None else None
+        reading = self._monitor_values()
         if reading is not None:
-            rec.monitor = reading.to_dict() if hasattr(reading, "to_dict") else dict(reading)
+            rec.monitor = reading
         rec.failure_mode, why = classify_step(
             rec, far_off, self.config.limits, verdict.fixtures[step.fixture_index].reason
         )
@@ -321,20 +321,22 @@ class Executor:
         record.wall_time = time.perf_counter() - t0
         return record
 
+    def _monitor_values(self) -> dict[str, Any] | None:
+        """The safety monitor's maxima since its last reset as a dict (None: no monitor)."""
+        reading = self._monitor() if self._monitor is not None else None
+        if reading is None:
+            return None
+        return reading.to_dict() if hasattr(reading, "to_dict") else dict(reading)
+
     def _overstretched_before_break(self) -> str:
         """Why the step during which the simulation broke had already over-stretched the
         cable (its sustained held load, :func:`~cableroute.execution.judge.overstretched`),
         or ``""``."""
-        if self._monitor is None:
-            return ""
         try:
-            reading = self._monitor()
+            values = self._monitor_values()
         except CableRouteError:
             return ""
-        if reading is None:
-            return ""
-        values = reading.to_dict() if hasattr(reading, "to_dict") else dict(reading)
-        return overstretched(values, self.config.limits)
+        return overstretched(values, self.config.limits) if values is not None else ""
 
     def _append(self, record: EpisodeRecord, rec: StepRecord) -> None:
         rec.number = len(record.steps) + 1

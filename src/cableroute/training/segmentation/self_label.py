@@ -35,6 +35,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from cableroute.core.errors import PerceptionError
+from cableroute.core.interfaces import MaskPredictor
 from cableroute.perception.color_filter import HSVThresholds, clean_mask, color_filter_mask
 
 NAMED_HUES: dict[str, tuple[tuple[int, int], ...]] = {
@@ -424,7 +425,7 @@ def prepare_user_frames(
     background: str | Path | NDArray[np.uint8] | None = None,
     every: int = 1,
     min_pixels: int = 50,
-    net: Any = None,
+    net: MaskPredictor | None = None,
 ) -> LabelReport:
     """Label a recording and write it as a segmentation data set.
 
@@ -440,7 +441,7 @@ def prepare_user_frames(
             required for ``method="background"``.
         every: use every ``every``-th frame (of a folder or video).
         min_pixels: frames with fewer cable pixels get no mask (left out of training).
-        net: a :class:`~cableroute.perception.segmenter.Segmenter` whose predictions are
+        net: a segmenter (e.g. :class:`~cableroute.perception.segmenter.Segmenter`) whose predictions are
             added to every label (what the starting weights already find, kept while the
             labeller adds its cable's pixels), or None.
 
