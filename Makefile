@@ -26,7 +26,8 @@ bench: setup
 
 # The README's results: every suite with the three methods into out/results (resumable: run
 # again after an interruption), archived into docs/results (gzipped records + eval_info.json),
-# then the summary table written into README.md. 3 to 7 h on 2 cores (the machine decides); a smaller run:
+# then the summary table written into README.md (a partial re-measurement archived beside the
+# suites, such as docs/results/hard-heatmap, is superseded and removed). 3 to 7 h on 2 cores (the machine decides); a smaller run:
 # `make results RANDOM_COUNT=60 HARD_COUNT=60` (raise the counts later: finished trials are kept).
 RUNS := out/results
 SUITES := table1 table2 random hard
@@ -37,6 +38,7 @@ results: setup
 	$(VENV)/bin/cableroute eval table2 --policy heatmap,regression,rule --out $(RUNS)/table2
 	$(VENV)/bin/cableroute eval random --count $(RANDOM_COUNT) --out $(RUNS)/random
 	$(VENV)/bin/cableroute eval hard --count $(HARD_COUNT) --out $(RUNS)/hard
+	for d in docs/results/*/; do case " $(SUITES) " in *" $$(basename $$d) "*) ;; *) rm -rf $$d;; esac; done
 	for s in $(SUITES); do mkdir -p docs/results/$$s && rm -f docs/results/$$s/results.jsonl* && \
 	  gzip -9c $(RUNS)/$$s/results.jsonl > docs/results/$$s/results.jsonl.gz && \
 	  cp $(RUNS)/$$s/eval_info.json docs/results/$$s/; done

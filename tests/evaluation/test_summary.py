@@ -82,3 +82,22 @@ def test_a_hard_folder_adds_a_row_per_family(tmp_path):
     assert len(family_rows) == len(families)
     assert sum(int(r[1].split("/")[1].split()[0]) for r in family_rows) == len(seeds)
     assert table.rows[0][1].startswith("4/8 [")
+
+
+def test_records_of_different_versions_each_name_theirs(tmp_path):
+    from cableroute.evaluation.results import read_info
+
+    folders = []
+    for name, version in (("old", "0.1.0"), ("new", "0.2.0")):
+        f = _folder(tmp_path / name, [row("paper-1", "rule", "success", 0)])
+        info = read_info(f / "eval_info.json")
+        info["package"] = {**(info.get("package") or {}), "version": version}
+        write_info(f / "eval_info.json", info)
+        folders.append(f)
+    table = results_summary(folders)
+    assert [r[0].rsplit(" (", 1)[1] for r in table.rows] == [
+        "cableroute 0.1.0)",
+        "cableroute 0.2.0)",
+    ]
+    assert "cableroute 0.1.0, 0.2.0" in table.notes[0]
+    assert "(cableroute" not in results_summary(folders[:1]).rows[0][0]

@@ -320,3 +320,13 @@ def test_tables_say_when_trials_ran_with_force_limited_arms():
     )
     t1 = table1(rows_with({"success": 5}, "paper-1", "heatmap", force_limit=True))
     assert any("force-limited" in n for n in t1.notes)
+
+
+def test_execution_notes_name_the_beyond_paper_options_the_trials_used():
+    from cableroute.evaluation.tables import execution_notes
+
+    plain = row("paper-1", "heatmap", "success", 0)
+    both = {**plain, "execution": {"force_limit": True, "far_off_fallback": "rule"}}
+    notes = execution_notes([both, plain])
+    assert any("1 of 2 trials" in n and "--far-off-fallback" in n for n in notes)
+    assert not any("fallback" in n for n in execution_notes([plain]))

@@ -240,19 +240,25 @@ class _StaticSource:
         return Observation(self.nodes)
 
 
-def test_a_replanned_step_never_repeats_the_action_that_failed():
-    from cableroute.execution.records import EpisodeRecord
-
+def _missing_executor(policy, config):
+    """An executor whose grasps always miss, on a straight static cable past one post."""
     sc = straight_scenario(FixtureSpec("A", "single", (0.0, 0.04), (-1,)))
     nodes = np.column_stack([np.linspace(-0.38, 0.4, 50), np.zeros(50), np.full(50, 0.006)])
     ex = Executor(
         (_MissingRobot("r0"), _MissingRobot("r1")),
         _StaticSource(nodes),
         sc.fixture_points(),
-        RulePolicy(),
-        ExecutionConfig(closed_loop=True, retry_budget=2),
+        policy,
+        config,
         cable_radius=0.006,
     )
+    return ex, nodes, sc
+
+
+def test_a_replanned_step_never_repeats_the_action_that_failed():
+    from cableroute.execution.records import EpisodeRecord
+
+    ex, _, _ = _missing_executor(RulePolicy(), ExecutionConfig(closed_loop=True, retry_budget=2))
     rec = ex.run(EpisodeRecord("t", "rule", "ground_truth", True, [-1], ["A"]))
     picks = [tuple(s.actions[0]["pick_xy"]) for s in rec.steps]
     assert len(rec.steps) == 3 and len(set(picks)) == 3  # every retry grasps somewhere else
@@ -298,3 +304,49 @@ def test_a_simulation_breaking_under_an_overstretched_cable_is_mode_a(
     assert rec.failure_mode == mode
     if mode == "A":
         assert "strain 15.0%" in rec.failure_detail and "vertex speed" in rec.failure_detail
+
+
+class _FarOffPolicy:
+    """A policy that always flags its own prediction as far off (a learned policy lost)."""
+
+    name = "far"
+
+    def act(self, inp, kind):
+        from dataclasses import replace
+
+        action = RulePolicy().act(inp, kind)
+        return replace(
+            action,
+            pick_xy=(action.pick_xy[0] + 0.1, action.pick_xy[1]),
+            far_off=True,
+            info={"far_off_reason": "pick far from cable"},
+        )
+
+
+@pytest.mark.parametrize("fallback", ["rule", ""])
+def test_a_far_off_prediction_runs_the_fallback_policy_instead(fallback):
+    from cableroute.execution.records import EpisodeRecord
+
+    ex, nodes, sc = _missing_executor(_FarOffPolicy(), ExecutionConfig(far_off_fallback=fallback))
+    rec = ex.run(EpisodeRecord("t", "far", "ground_truth", False, [-1], ["A"]))
+    action = rec.steps[0].actions[0]
+    rule = RulePolicy().act(_first_input(ex, nodes), action["kind"])
+    if fallback:
+        assert not action["far_off"] and action["pick_xy"] == list(rule.pick_xy)
+        assert action["info"]["fallback"]["policy"] == "rule"
+        assert action["info"]["fallback"]["reason"] == "pick far from cable"
+        assert action["info"]["fallback"]["pick_xy"][0] == pytest.approx(rule.pick_xy[0] + 0.1)
+    else:
+        assert action["far_off"] and "fallback" not in action["info"]
+
+
+def _first_input(ex, nodes):
+    from cableroute.core.interfaces import PrimitiveInput
+
+    return PrimitiveInput(
+        nodes=nodes,
+        fixtures=ex.fixtures,
+        fixture_points=ex.fixture_points,
+        step=ex.plan(ex._state(nodes)).steps[0],
+        cable_radius=0.006,
+    )

@@ -1,7 +1,7 @@
 """The options every episode-running command shares, spelled once: ``route``, ``demo``, ``eval``.
 
-``--policy``, ``--seed``, ``--perception``, ``--loop``, ``--force-limit`` / ``--no-force-limit``
-and ``--weights`` mean the same in every command and have the same defaults: the configuration
+``--policy``, ``--seed``, ``--perception``, ``--loop``, ``--force-limit`` / ``--no-force-limit``,
+``--far-off-fallback`` and ``--weights`` mean the same in every command and have the same defaults: the configuration
 of the README's results (estimated state, closed loop, force-limited arms, the best shipped
 policy). ``eval`` also takes lists (``--policy heatmap,rule``) and ``both`` for the modes.
 """
@@ -19,6 +19,7 @@ from cableroute.execution.config import ExecutionConfig
 DEFAULT_PERCEPTION = "estimated"
 DEFAULT_LOOP = "closed"
 DEFAULT_FORCE_LIMIT = True
+DEFAULT_FAR_OFF_FALLBACK = "none"
 
 
 def add_episode_options(p: argparse.ArgumentParser, *, many: bool = False) -> None:
@@ -61,6 +62,13 @@ def add_episode_options(p: argparse.ArgumentParser, *, many: bool = False) -> No
         default=DEFAULT_FORCE_LIMIT,
         help="force-limited arms: a holding arm stops at 6 N of wrist tension (12 N while both "
         "hold, 6 N pair load; beyond the paper; default: on)",
+    )
+    p.add_argument(
+        "--far-off-fallback",
+        default=DEFAULT_FAR_OFF_FALLBACK,
+        metavar="NAME",
+        help="policy whose action runs instead of a prediction its policy flags as far off, "
+        "e.g. rule (beyond the paper; default: none, the far-off one runs)",
     )
     p.add_argument(
         "--weights",
@@ -138,9 +146,22 @@ def weights_folder(args: argparse.Namespace) -> str | None:
 
 def execution_config(args: argparse.Namespace, **extra: object) -> ExecutionConfig:
     """The execution config of the shared options (``--loop both`` leaves it open loop: the
-    evaluation sets the loop per trial)."""
+    evaluation sets the loop per trial).
+
+    Raises:
+        CableRouteError: ``--far-off-fallback`` names no registered policy.
+    """
+    from cableroute.primitives.registry import policy_entry
+
+    fallback = getattr(args, "far_off_fallback", DEFAULT_FAR_OFF_FALLBACK)
+    fallback = "" if fallback in ("", "none") else fallback
+    if fallback:
+        policy_entry(fallback)
     return ExecutionConfig(
-        closed_loop=args.loop == "closed", force_limit=bool(args.force_limit), **extra
+        closed_loop=args.loop == "closed",
+        force_limit=bool(args.force_limit),
+        far_off_fallback=fallback,
+        **extra,
     )
 
 

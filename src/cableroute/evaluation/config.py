@@ -248,7 +248,14 @@ def protocol_text(cfg: EvalConfig) -> str:
         f"policies {', '.join(cfg.policies)}",
         " and ".join(_PERCEPTION_WORDS[m] for m in cfg.perception),
         loops,
-        arms + ("; the reach guard on" if ex.reach_guard else ""),
+        arms
+        + ("; the reach guard on" if ex.reach_guard else "")
+        + (
+            f"; a prediction its policy flags as far off replaced by the {ex.far_off_fallback} "
+            "policy's action"
+            if ex.far_off_fallback
+            else ""
+        ),
         f"{trials} per configuration, the same seeds for every policy",
     ]
     judge = (

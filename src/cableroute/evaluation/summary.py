@@ -59,6 +59,10 @@ def _cell(rows: list[dict[str, Any]]) -> str:
     return f"{t.success}/{t.n} [{100 * lo:.0f}-{100 * hi:.0f}%] {modes}{other}".rstrip()
 
 
+def _version(info: dict[str, Any]) -> str:
+    return f"cableroute {(info.get('package') or {}).get('version', '?')}"
+
+
 def _provenance(infos: Sequence[dict[str, Any]]) -> str:
     """Which code and simulator the records were measured with, and when (from their
     ``eval_info.json``): a table measured with an older version says so."""
@@ -128,6 +132,13 @@ def results_summary(folders: Sequence[str | Path]) -> Table:
         per_folder.append((_label(info, Path(folder)), by_policy, _throughput(info)))
         for family in (f for f in HARD_FAMILIES if f in by_family):
             per_folder.append((f"- hard, {family.replace('_', ' ')}", by_family[family], ""))
+    versions = [_version(i) for i in infos]
+    if len(set(versions)) > 1:  # records of several versions: each row says its own
+        at = iter(versions)
+        per_folder = [
+            (label if label.startswith("- ") else f"{label} ({next(at)})", by, rate)
+            for label, by, rate in per_folder
+        ]
     order = [p for p in POLICY_ORDER if p in policies] + [
         p for p in policies if p not in POLICY_ORDER
     ]

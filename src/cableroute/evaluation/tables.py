@@ -265,7 +265,8 @@ def _used(row: Row, key: str, old_key: str) -> bool:
 
 
 def execution_notes(rows: Iterable[Row]) -> list[str]:
-    """Notes on the beyond-paper execution options the trials used (force limit, reach guard)."""
+    """Notes on the beyond-paper execution options the trials used (force limit, reach guard,
+    far-off fallback)."""
     rows = list(rows)
     notes = []
     for key, old_key, what in (
@@ -275,6 +276,11 @@ def execution_notes(rows: Iterable[Row]) -> list[str]:
             "force-limited arms (`--force-limit`: a pull stops at 70 % of the fixture-force limit)",
         ),
         ("reach_guard", "reach_guard", "the reach guard (`--reach-guard`)"),
+        (
+            "far_off_fallback",
+            "far_off_fallback",
+            "a fallback policy for far-off predictions (`--far-off-fallback`)",
+        ),
     ):
         used = sum(_used(r, key, old_key) for r in rows)
         if used:

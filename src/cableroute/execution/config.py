@@ -98,6 +98,12 @@ class ExecutionConfig:
         reach_guard: pull every policy's place point back within the cable's reach
             (:mod:`cableroute.primitives.reach`; beyond the paper, opt-in).
         reach_taut: fraction of the available cable length the guard lets a place use.
+        far_off_fallback: the registered policy (:mod:`cableroute.primitives.registry`) whose
+            action is executed instead when a policy flags its own prediction as far off
+            (failure mode C's "far-off prediction"; the learned action is kept in the new
+            action's ``info["fallback"]``); ``""`` (default): execute the far-off action, as
+            the paper (with ``"rule"`` the heatmap routed 28 of 65 hard training scenarios
+            instead of 27, 4 gained and 3 lost: docs/decisions.md).
     """
 
     closed_loop: bool = False
@@ -113,6 +119,7 @@ class ExecutionConfig:
     )
     reach_guard: bool = False
     reach_taut: float = 0.95
+    far_off_fallback: str = ""
 
     @property
     def loop(self) -> str:

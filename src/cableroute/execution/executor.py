@@ -8,7 +8,8 @@ it, and classifies what went wrong with the paper's failure modes:
 - **A** over-stretching: the cable strain or a fixture's contact force exceeded its limit;
 - **B** slack and failed to cross: the step ended without the target side and nothing was
   over-stretched (or it also flipped another fixture: the planned intermediate state was missed);
-- **C** far-off prediction: the policy flagged its own prediction, or a pick found no cable;
+- **C** far-off prediction: the policy flagged its own prediction (and no fallback policy
+  acted, ``ExecutionConfig.far_off_fallback``), or a pick found no cable;
 - **D** wrongly estimated cable state: the estimated spatial state differs from the truth.
 
 Open loop (the paper's protocol, default) executes the initial plan and stops at the first
@@ -36,7 +37,7 @@ from cableroute.core.interfaces import (
 )
 from cableroute.core.planning import CableReach, Plan, Step, plan_route
 from cableroute.core.spatial import spatial_state
-from cableroute.core.types import FixturePoint
+from cableroute.core.types import FixturePoint, PrimitiveKind
 from cableroute.execution.actions import execute_action, release_all
 from cableroute.execution.config import ExecutionConfig
 from cableroute.execution.judge import (
@@ -126,6 +127,7 @@ class Executor:
         self._judge = judge
         self.reach = reach
         self._failed: dict[tuple[int, int, str], list[PrimitiveAction]] = {}
+        self._fallback: Policy | None = None
         self.on_step: Callable[[StepRecord], None] | None = None
         self.on_step_start: Callable[[Step, int], None] | None = None
 
@@ -182,6 +184,25 @@ class Executor:
         }
         return replace(action, place_xy=(float(check.place[0]), float(check.place[1])), info=info)
 
+    def fall_back(
+        self, action: PrimitiveAction, inp: PrimitiveInput, kind: PrimitiveKind
+    ) -> PrimitiveAction:
+        """The fallback policy's action (``config.far_off_fallback``) in place of a far-off
+        one; ``info["fallback"]`` keeps the policy's name and what the far-off action was."""
+        if self._fallback is None:
+            from cableroute.primitives.registry import make_policy
+
+            self._fallback = make_policy(self.config.far_off_fallback)
+        new = self._fallback.act(inp, kind)
+        replaced = {
+            "pick_xy": list(action.pick_xy),
+            "place_xy": list(action.place_xy),
+            "pick_node": action.pick_node,
+            "reason": str(action.info.get("far_off_reason", "")).strip(),
+        }
+        info = {**new.info, "fallback": {"policy": self.config.far_off_fallback, **replaced}}
+        return replace(new, info=info)
+
     def _release_all(self) -> None:
         release_all(self.robots, self._settle, self.config.settle_time)
 
@@ -209,6 +230,8 @@ class Executor:
                 clamp_length=self.reach.clamp_length if self.reach is not None else 0.0,
             )
             action = self.policy.act(inp, kind)
+            if action.far_off and self.config.far_off_fallback:
+                action = self.fall_back(action, inp, kind)
             if self.config.reach_guard:
                 action = self.guard_reach(action, inp)
             failed = self._failed.setdefault((step.fixture_index, step.target_sign, kind), [])
