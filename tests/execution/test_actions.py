@@ -5,7 +5,13 @@ from __future__ import annotations
 import numpy as np
 
 from cableroute.core.interfaces import GraspResult, PrimitiveAction
-from cableroute.execution.actions import GIVE_STEP, GIVE_TRIES, execute_action
+from cableroute.execution.actions import (
+    GIVE_STEP,
+    GIVE_TAUT,
+    GIVE_TRIES,
+    execute_action,
+    give_tether,
+)
 
 
 class FakeArm:
@@ -55,6 +61,16 @@ def _cross() -> PrimitiveAction:
 
 
 def _nodes() -> np.ndarray:
+    """A cable from a clamp 5 cm beside the holder at (0, 0), round a 30 cm loop to the holder,
+    then on: the span behind the holder has plenty of slack."""
+    from cableroute.core.geometry import resample_polyline
+
+    corners = [(-0.05, 0.0), (-0.05, -0.3), (0.0, -0.3), (0.0, 0.0), (0.5, 0.0)]
+    xy = resample_polyline(np.array(corners), 50)
+    return np.column_stack([xy, np.full(50, 0.006)])
+
+
+def _straight_nodes() -> np.ndarray:
     x = np.linspace(-0.3, 0.5, 50)
     return np.column_stack([x, np.zeros(50), np.full(50, 0.006)])
 
@@ -96,3 +112,28 @@ def test_arms_without_the_force_limit_never_give() -> None:
     mover = FakeArm("robot1", (0.4, 0.3, 0.3), stops=1)
     assert execute_action([holder, mover], _cross(), _nodes(), {"cross": 0.07}).gave == 0.0
     assert holder.moves == [] and len(mover.places) == 1
+
+
+def test_the_give_never_stretches_the_span_behind_the_holder() -> None:
+    from cableroute.core.geometry import polyline_lengths, resample_polyline
+
+    # the cable runs straight from the clamp to the holder: no give away from the clamp
+    holder = FakeArm("robot0", (0.0, 0.0, 0.006), pull=(5.0, 0.0, 0.0))
+    holder.holding = True
+    mover = FakeArm("robot1", (0.4, 0.3, 0.3), stops=1)
+    done = execute_action([holder, mover], _cross(), _straight_nodes(), {"cross": 0.07}, give=True)
+    assert done.gave == 0.0 and holder.moves == [] and len(mover.places) == 1
+    # held 6 cm from the clamp with a little slack behind: the give stops at the tether
+    xy = resample_polyline(np.array([(0.0, 0.0), (0.03, 0.01), (0.06, 0.0), (0.8, 0.0)]), 50)
+    nodes = np.column_stack([xy, np.full(50, 0.006)])
+    j = int(np.argmin(np.linalg.norm(xy - (0.06, 0.0), axis=1)))
+    anchor, radius = give_tether(nodes, xy[j], clamp_length=0.01)
+    np.testing.assert_allclose(anchor, xy[0] + 0.01 * np.array([0.9487, 0.3162]), atol=1e-4)
+    assert radius == GIVE_TAUT * (polyline_lengths(xy)[j] - 0.01)
+    holder = FakeArm("robot0", (*xy[j], 0.006), pull=(0.0, 5.0, 0.0))
+    holder.holding = True
+    mover = FakeArm("robot1", (0.4, 0.3, 0.3), stops=10)
+    done = execute_action([holder, mover], _cross(), nodes, {"cross": 0.07}, give=True)
+    anchor, radius = give_tether(nodes, xy[j])
+    assert 0.0 < done.gave < GIVE_STEP and len(mover.places) == 2  # one short give, carried on
+    assert np.linalg.norm(holder.position[:2] - anchor) <= radius + 1e-9

@@ -13,9 +13,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from cableroute.core.geometry import polyline_lengths
 from cableroute.core.interfaces import GraspResult, PrimitiveAction, Robot
 from cableroute.core.types import FixturePoint
-from cableroute.primitives.base import nearest_node
+from cableroute.primitives.base import nearest_node, setback_within
 
 LIFTED_HEIGHT = 0.02
 """A cable point observed this high (centre line, m) rests on a post rather than on the table."""
@@ -74,6 +75,14 @@ arm moves this far along the pull it feels (compliant holding), and the carry go
 GIVE_TRIES = 2
 """How many times the holding arm gives before the carry is left where it stopped."""
 
+GIVE_TAUT = 0.97
+"""A give keeps the holder within this fraction of the cable's length between the clamp and
+the held node, straight-line, from the clamp's exit (the span behind the holder stays unstretched:
+held 2-4 nodes from the clamp, a 3 cm give over-stretched that span)."""
+
+GIVE_MIN_STEP = 0.005
+"""m: a give the tether would cut shorter than this is not made."""
+
 GIVE_MIN_PULL = 1.0
 """N: the holding arm gives only along a pull at least this strong (below, the reading's
 direction is the sensor's noise)."""
@@ -94,8 +103,26 @@ class ActionOutcome:
     gave: float = 0.0
 
 
+def give_tether(
+    nodes: NDArray[np.float64], holder_xy: Sequence[float], clamp_length: float = 0.0
+) -> tuple[NDArray[np.float64], float]:
+    """Where a give may take the holder: the clamp's exit (the point ``clamp_length`` along the
+    cable from its fixed end) and :data:`GIVE_TAUT` times the cable's length from there to the
+    node nearest ``holder_xy``, m (``nodes``: the cable as observed while the holder holds)."""
+    xy = np.asarray(nodes, dtype=float)[:, :2]
+    s = polyline_lengths(xy)
+    j = int(np.argmin(np.linalg.norm(xy - np.asarray(holder_xy, float)[:2], axis=1)))
+    c = float(np.clip(clamp_length, 0.0, s[-1]))
+    anchor = np.array([np.interp(c, s, xy[:, 0]), np.interp(c, s, xy[:, 1])])
+    return anchor, GIVE_TAUT * max(float(s[j]) - c, 0.0)
+
+
 def give_and_carry_on(
-    robots: Sequence[Robot], mover: int, place_xy: Sequence[float], lift: float | None
+    robots: Sequence[Robot],
+    mover: int,
+    place_xy: Sequence[float],
+    lift: float | None,
+    tether: tuple[NDArray[np.float64], float] | None = None,
 ) -> float:
     """After robot ``mover``'s carry stopped on its wrist forces while another arm holds the
     cable: that arm yields :data:`GIVE_STEP` along the force its own wrist feels (the pull of
@@ -106,6 +133,10 @@ def give_and_carry_on(
     place (failure mode B); pulling on instead over-stretches it (mode A). Moving the holder
     in gives the carrying arm the length it lacks, at the cost of the held span's grip on the
     fixture before it (docs/decisions.md, "The holding arm gives").
+
+    ``tether``: (anchor, radius) from :func:`give_tether`; a give never takes the holder
+    further than ``radius`` from ``anchor`` (or than it already is), and one shorter than
+    :data:`GIVE_MIN_STEP` is not made. None: no such bound.
     """
     robot = robots[mover]
     gave = 0.0
@@ -121,9 +152,16 @@ def give_and_carry_on(
         if not (np.isfinite(size) and size >= GIVE_MIN_PULL):
             break
         here = np.asarray(holder.position, dtype=float)
-        to = here[:2] + GIVE_STEP * pull / size
+        step = GIVE_STEP
+        if tether is not None:
+            anchor, radius = tether
+            reach = max(float(radius), float(np.linalg.norm(here[:2] - anchor)))
+            step = setback_within(here[:2], pull / size, GIVE_STEP, anchor, reach) or 0.0
+            if step < GIVE_MIN_STEP:
+                break
+        to = here[:2] + step * pull / size
         holder.move(np.array([[to[0], to[1], here[2]]]))
-        gave += GIVE_STEP
+        gave += step
         robot.place(float(place_xy[0]), float(place_xy[1]), lift)
     return gave
 
@@ -135,6 +173,7 @@ def execute_action(
     lift_heights: Mapping[str, float],
     posts: Sequence[FixturePoint] = (),
     give: bool = False,
+    clamp_length: float = 0.0,
 ) -> ActionOutcome:
     """Pick, carry and place one action with robot ``action.robot``.
 
@@ -146,7 +185,9 @@ def execute_action(
         posts: the fixture points (a cross/insert is carried over the tallest it passes,
             :func:`carry_height`).
         give: a cross/insert whose carry stops on the wrist forces while the other arm holds
-            makes that arm give (:func:`give_and_carry_on`; force-limited arms).
+            makes that arm give (:func:`give_and_carry_on`; force-limited arms), tethered to
+            the clamp (:func:`give_tether`).
+        clamp_length: the clamped length at the cable's fixed end, m (for the tether).
 
     Returns:
         The grasp result and the pick height used; on a failed grasp nothing else moved.
@@ -163,8 +204,10 @@ def execute_action(
         return ActionOutcome(grasp, height)
     robot.place(action.place_xy[0], action.place_xy[1], lift)
     gave = 0.0
-    if give and not action.hold_after:
-        gave = give_and_carry_on(robots, action.robot, action.place_xy, lift)
+    holders = [r for i, r in enumerate(robots) if i != action.robot and r.holding]
+    if give and holders and not action.hold_after:
+        tether = give_tether(nodes, np.asarray(holders[0].position)[:2], clamp_length)
+        gave = give_and_carry_on(robots, action.robot, action.place_xy, lift, tether)
     if action.hold_after:
         robot.hold()
     return ActionOutcome(grasp, height, gave)

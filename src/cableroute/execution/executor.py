@@ -246,6 +246,7 @@ class Executor:
                 self.config.lift_heights,
                 self.fixture_points,
                 give=self.config.force_limit,
+                clamp_length=self.reach.clamp_length if self.reach is not None else 0.0,
             )
             grasp = done.grasp
             rec.grasps.append(

@@ -194,6 +194,7 @@ class RoutingTask:
             self.config.lift_heights,
             self.fixture_points,
             give=self.config.force_limit,
+            clamp_length=float(self.scenario.cable.edge_length),
         )
 
     def release_all(self) -> None:
