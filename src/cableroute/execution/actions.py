@@ -111,7 +111,7 @@ def give_tether(
     node nearest ``holder_xy``, m (``nodes``: the cable as observed while the holder holds)."""
     xy = np.asarray(nodes, dtype=float)[:, :2]
     s = polyline_lengths(xy)
-    j = int(np.argmin(np.linalg.norm(xy - np.asarray(holder_xy, float)[:2], axis=1)))
+    j = nearest_node(xy, np.asarray(holder_xy, float)[:2])
     c = float(np.clip(clamp_length, 0.0, s[-1]))
     anchor = np.array([np.interp(c, s, xy[:, 0]), np.interp(c, s, xy[:, 1])])
     return anchor, GIVE_TAUT * max(float(s[j]) - c, 0.0)

@@ -132,6 +132,11 @@ class Executor:
         self.on_step_start: Callable[[Step, int], None] | None = None
 
     # ---------------------------------------------------------------- helpers
+    @property
+    def clamp_length(self) -> float:
+        """The clamped length at the cable's fixed end, m (0 without ``reach``)."""
+        return self.reach.clamp_length if self.reach is not None else 0.0
+
     def _state(self, nodes: NDArray[np.float64]) -> NDArray[np.int8]:
         return spatial_state(nodes, self.fixtures, cable_radius=self.cable_radius).signs
 
@@ -227,7 +232,7 @@ class Executor:
                 step=step,
                 holder_xy=holder_xy,
                 cable_radius=self.cable_radius,
-                clamp_length=self.reach.clamp_length if self.reach is not None else 0.0,
+                clamp_length=self.clamp_length,
             )
             action = self.policy.act(inp, kind)
             if action.far_off and self.config.far_off_fallback:
@@ -246,7 +251,7 @@ class Executor:
                 self.config.lift_heights,
                 self.fixture_points,
                 give=self.config.force_limit,
-                clamp_length=self.reach.clamp_length if self.reach is not None else 0.0,
+                clamp_length=self.clamp_length,
             )
             grasp = done.grasp
             rec.grasps.append(
