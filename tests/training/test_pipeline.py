@@ -23,6 +23,16 @@ def test_config_checks_and_seed_ranges():
         PipelineConfig(seeds_per_round=0)
     with pytest.raises(CableRouteError, match="visited by the heatmap"):
         PipelineConfig(models=("regression",), rounds=1)
+    with pytest.raises(CableRouteError, match="scratch or shipped"):
+        PipelineConfig(init="my-weights")
+
+
+def test_fine_tuning_rounds_keep_each_shipped_models_canvas():
+    from cableroute.training.pipeline import _canvas_size
+
+    shipped = PipelineConfig(init="shipped", canvas_size=32)
+    assert (_canvas_size(shipped, "heatmap"), _canvas_size(shipped, "regression")) == (96, 64)
+    assert _canvas_size(PipelineConfig(canvas_size=32), "heatmap") == 32
 
 
 def test_a_folder_keeps_one_configuration(tmp_path):

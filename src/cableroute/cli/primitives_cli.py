@@ -5,6 +5,7 @@ Examples::
 
     cableroute annotate --out data/prim --seeds 0:300 --workers 2
     cableroute annotate --out data/prim --seeds 0:300 --ray-address auto     # on a Ray cluster
+    cableroute annotate --out data/prim-h --seeds 2100000:2100400 --distribution mixed
     # DAgger: the trained heatmap visits the states, the search labels them
     cableroute annotate --out data/prim-dagger --seeds 2000:2300 --visit-policy heatmap \
         --visit-weights runs/prim/heatmap --advance-prob 0.8
@@ -89,6 +90,13 @@ def add_annotate_arguments(p: argparse.ArgumentParser) -> None:
         help="goal route length as a fraction of the cable, MIN:MAX (up to 0.9 puts fixtures "
         "near the loose end, as in the paper's scenarios)",
     )
+    p.add_argument(
+        "--distribution",
+        choices=("random", "hard", "mixed"),
+        default="random",
+        help="scenarios: the random benchmark's generator (default), the hard generator's "
+        "families, or both alternating by seed",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -122,6 +130,7 @@ def run_annotate(args: argparse.Namespace) -> int:
         route_fraction=fractions,
         visit_policy=args.visit_policy,
         visit_weights=str(Path(args.visit_weights).resolve()) if args.visit_weights else "",
+        distribution=args.distribution,
     )
     t0 = time.perf_counter()
     res = generate_dataset(
@@ -177,8 +186,15 @@ def add_train_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--canvas-size",
         type=argtypes.whole(16, 512),
-        default=64,
-        help="canvas side in pixels, a multiple of 4 (the canvas covers 1 m)",
+        default=None,
+        help="canvas side in pixels, a multiple of 4 (the canvas covers 1 m; default 64, or "
+        "that of the --init weights)",
+    )
+    p.add_argument(
+        "--init",
+        default="scratch",
+        help="starting weights: scratch (default), shipped (fine-tune the package's weights on "
+        "the new demonstrations) or a weights folder",
     )
     p.add_argument(
         "--frame",
@@ -201,7 +217,7 @@ def run_train(args: argparse.Namespace) -> int:
     from cableroute.training.primitives.train import train_primitives
 
     models = ("heatmap", "regression") if args.model == "both" else (args.model,)
-    if args.canvas_size % 4:
+    if args.canvas_size is not None and args.canvas_size % 4:
         raise CableRouteError(f"--canvas-size must be a multiple of 4, got {args.canvas_size}")
     argtypes.output_folder(args.out, "--out")
     argv = getattr(args, "_argv", None)
@@ -222,8 +238,9 @@ def run_train(args: argparse.Namespace) -> int:
             progress=not args.no_progress,
             threads=args.threads,
             labels=args.labels,
-            size=args.canvas_size,
+            size=args.canvas_size or _init_canvas_size(m, args.init),
             frame=args.frame,
+            init=args.init,
             command=command,
         )
         err = desc["val_errors_cm"].get("all", {})
@@ -238,6 +255,18 @@ def run_train(args: argparse.Namespace) -> int:
                 shutil.copy2(out / f"{m}{suffix}", dest / f"{m}{suffix}")
             print(f"installed {m} weights into {dest}")
     return 0
+
+
+def _init_canvas_size(model: str, init: str) -> int:
+    """The canvas size of the ``--init`` weights (64 for scratch)."""
+    if init == "scratch":
+        return 64
+    from cableroute.primitives.learned.policy import load_description
+
+    folder = None if init == "shipped" else Path(init)
+    if folder is not None and not folder.is_dir():
+        raise CableRouteError(f"--init {init}: no such weights folder (or use shipped, scratch)")
+    return int(load_description(model, folder).get("canvas", {}).get("size", 64))
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -235,6 +235,13 @@ def add_pipeline_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--epochs", type=int, default=d.epochs)
     p.add_argument("--canvas-size", type=int, default=d.canvas_size)
     p.add_argument(
+        "--init",
+        default=d.init,
+        choices=("scratch", "shipped"),
+        help="starting weights of every round: scratch (default) or shipped (fine-tune the "
+        "package's weights, each on its own canvas size)",
+    )
+    p.add_argument(
         "--distribution",
         default=d.distribution,
         choices=("random", "hard", "mixed"),
@@ -264,6 +271,7 @@ def run_pipeline_command(args: argparse.Namespace) -> int:
         models=tuple(m.strip() for m in args.models.split(",") if m.strip()),
         epochs=args.epochs,
         canvas_size=args.canvas_size,
+        init=args.init,
         distribution=args.distribution,
         suites=tuple(s.strip() for s in args.suites.split(",") if s.strip()),
         eval_count=args.eval_count,

@@ -57,6 +57,10 @@ class PipelineConfig:
         workers: local worker processes of annotation and evaluation.
         ray_address: run annotation and evaluation on this Ray cluster instead.
         seed: training seed (split, initialisation, augmentation).
+        init: ``scratch`` (random weights) or ``shipped``: every round fine-tunes the
+            package's weights on the demonstrations so far, each model on the canvas size
+            of its shipped weights (the demonstrations they were trained on need not be at
+            hand).
     """
 
     seeds_per_round: int = 300
@@ -75,8 +79,11 @@ class PipelineConfig:
     workers: int = 2
     ray_address: str | None = None
     seed: int = 0
+    init: str = "scratch"
 
     def __post_init__(self) -> None:
+        if self.init not in ("scratch", "shipped"):
+            raise CableRouteError(f"--init must be scratch or shipped, got {self.init!r}")
         if self.seeds_per_round < 1 or self.rounds < 0 or self.epochs < 1 or self.workers < 1:
             raise CableRouteError(
                 "--seeds-per-round, --epochs and --workers must be >= 1, --rounds >= 0"
@@ -202,7 +209,8 @@ def _train(cfg: PipelineConfig, k: int, out: Path, manifest: Manifest, progress:
             model=model,
             epochs=cfg.epochs,
             seed=cfg.seed,
-            size=cfg.canvas_size,
+            size=_canvas_size(cfg, model),
+            init=cfg.init,
             progress=progress,
             command=f"cableroute train pipeline (round {k}, {model})",
         )
@@ -212,11 +220,22 @@ def _train(cfg: PipelineConfig, k: int, out: Path, manifest: Manifest, progress:
             "data": [str(f.relative_to(out)) for f in folders],
             "fingerprint": desc["data"]["fingerprint"],
             "sha256": desc["sha256"],
+            "init": desc.get("init"),
             "val_errors_cm": desc.get("val_errors_cm", {}).get("all", {}),
             "wall_time_s": round(time.perf_counter() - t0, 1),
         }
         manifest.save(out)
     return dest
+
+
+def _canvas_size(cfg: PipelineConfig, model: str) -> int:
+    """The canvas a model trains on: ``cfg.canvas_size``, or its shipped weights' when the
+    run fine-tunes them."""
+    if cfg.init == "scratch":
+        return cfg.canvas_size
+    from cableroute.primitives.learned.policy import load_description
+
+    return int(load_description(model).get("canvas", {}).get("size", cfg.canvas_size))
 
 
 def _weights_folder(dest: Path, models: tuple[str, ...]) -> Path:

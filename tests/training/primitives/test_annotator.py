@@ -117,17 +117,22 @@ def test_chosen_action_reaches_its_target_when_replayed():
 
 
 @pytest.mark.slow
-def test_ray_local_gives_the_same_dataset(tmp_path):
+def test_the_local_pool_and_ray_give_the_same_dataset(tmp_path):
     ray = pytest.importorskip("ray", reason="ray is not installed (pip install 'cableroute[ray]')")
     cfg = AnnotatorConfig(n_stretch=1, n_route=1, n_fixtures=(1, 1), advance_prob=0.0)
     a = generate_dataset(tmp_path / "local", [0, 2], config=cfg, workers=1, progress=False)
+    # the local pool (spawned workers; forked ones hung once torch had run in this process)
+    pooled = generate_dataset(tmp_path / "pool", [0, 2], config=cfg, workers=2, progress=False)
+    key = sorted((r["seed"], json.dumps(r.get("scores", {}), sort_keys=True)) for r in a)
+    assert key == sorted(
+        (r["seed"], json.dumps(r.get("scores", {}), sort_keys=True)) for r in pooled
+    )
     try:
         b = generate_dataset(
             tmp_path / "ray", [0, 2], config=cfg, workers=1, ray_address="local", progress=False
         )
     finally:
         ray.shutdown()
-    key = sorted((r["seed"], json.dumps(r.get("scores", {}), sort_keys=True)) for r in a)
     assert key == sorted((r["seed"], json.dumps(r.get("scores", {}), sort_keys=True)) for r in b)
     for name in sorted(p.name for p in (tmp_path / "local").glob("demo-*.npz")):
         x, y = load_demo(tmp_path / "local" / name), load_demo(tmp_path / "ray" / name)

@@ -37,3 +37,29 @@ def test_training_resumes_on_its_own_data_and_starts_afresh_on_other_data(tmp_pa
     assert more["resumed_from_epoch"] == 0
     assert more["data"]["fingerprint"] != first["data"]["fingerprint"]
     assert "made with other demonstrations; training regression afresh" in capsys.readouterr().err
+
+
+def test_fine_tuning_starts_from_the_shipped_weights_and_checks_their_canvas(tmp_path):
+    import json
+
+    import pytest
+    import torch
+
+    from cableroute.core.errors import PrimitiveError
+    from cableroute.primitives.learned.policy import load_learned_policy, weights_folder
+
+    data = _folder(tmp_path / "a", [1, 2, 3])
+    shipped = json.loads((weights_folder() / "heatmap.json").read_text())
+    opts = dict(model="heatmap", epochs=1, size=96, progress=False, command="test")
+    desc = train_primitives(data, tmp_path / "ft", init="shipped", lr=1e-12, **opts)
+    assert desc["init"] == {"from": "shipped", "sha256": shipped["sha256"]}
+    assert desc["train_config"]["init"] == "shipped"
+    tuned = load_learned_policy("heatmap", tmp_path / "ft").net.state_dict()
+    start = load_learned_policy("heatmap").net.state_dict()
+    assert all(torch.allclose(tuned[k], start[k], atol=1e-4) for k in start)  # lr ~ 0
+    scratch = train_primitives(data, tmp_path / "s", **opts)
+    assert scratch["init"] is None and scratch["train_config"]["init"] == "scratch"
+    with pytest.raises(PrimitiveError, match="--canvas-size 96 --frame target"):
+        train_primitives(data, tmp_path / "x", init="shipped", **{**opts, "size": 64})
+    with pytest.raises(PrimitiveError, match="no such weights folder"):
+        train_primitives(data, tmp_path / "y", init=tmp_path / "missing", **opts)

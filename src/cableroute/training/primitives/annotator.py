@@ -679,7 +679,8 @@ def generate_dataset(
         out_dir: dataset folder (created).
         seeds: annotator seeds.
         config: annotator options (must match an existing folder's ``meta.json``).
-        workers: local worker processes (``ProcessPoolExecutor``); 1 runs in this process.
+        workers: local worker processes (``ProcessPoolExecutor``, spawned, one torch thread
+            each); 1 runs in this process.
         ray_address: run on this Ray cluster instead (``"auto"``, ``"local"`` for an in-process
             cluster, or ``host:port``); needs ``pip install ray``.
         progress: show a tqdm progress bar.
@@ -727,14 +728,20 @@ def generate_dataset(
             results.append(annotate_and_save(s, str(out), cfg))
             bar.update(1)
     else:
+        import multiprocessing
         import os
         from concurrent.futures import ProcessPoolExecutor, as_completed
 
-        from cableroute.evaluation.backends import die_with_parent
+        from cableroute.evaluation.backends import init_worker
 
-        # the workers end with this process, kill -9 included (no idle orphans)
+        # spawned, as the evaluation's workers: a forked child of a process that has run torch
+        # (the visiting policy is loaded here to check it) hangs in its thread pool; the
+        # workers end with this process, kill -9 included (no idle orphans)
         with ProcessPoolExecutor(
-            max_workers=workers, initializer=die_with_parent, initargs=(os.getpid(),)
+            max_workers=workers,
+            mp_context=multiprocessing.get_context("spawn"),
+            initializer=init_worker,
+            initargs=(os.getpid(),),
         ) as pool:
             futs = [pool.submit(annotate_and_save, s, str(out), cfg) for s in todo]
             for f in as_completed(futs):

@@ -14,6 +14,8 @@ three primitives on a demonstration folder (:mod:`~cableroute.training.primitive
   optimiser, epoch, history); ``resume=True`` continues from it when its config and its data
   (:func:`data_fingerprint`) match, and says so on stderr when it starts afresh instead; the
   JSON records ``resumed_from_epoch``;
+* ``init``: a run starts from random weights, the shipped ones or a weights folder's
+  (fine-tuning on new demonstrations: the original demonstrations need not be at hand);
 * final ``out_dir/<model>.pt`` (state dict, float32) and ``out_dir/<model>.json`` (format
   version, architecture, canvas, data description, command, validation errors in cm, SHA-256
   of the ``.pt``).
@@ -163,6 +165,8 @@ class TrainConfig:
     threads: int = 1
     labels: str = "rule-first"
     frame: str = "target"
+    init: str = "scratch"
+    """The starting weights: ``scratch`` (random), ``shipped`` or a weights folder's name."""
 
 
 def split_seeds(seeds: list[int], fraction: float, seed: int) -> set[int]:
@@ -292,6 +296,7 @@ def train_primitives(
     labels: str = "rule-first",
     size: int = DEFAULT_SIZE,
     frame: str = "target",
+    init: str | Path | None = None,
     command: str | None = None,
 ) -> dict[str, Any]:
     """Train one primitive network on a demonstration folder (module doc).
@@ -309,6 +314,9 @@ def train_primitives(
         labels: which candidate is the label (:func:`~cableroute.training.primitives.dataset.choose_label`).
         size: canvas side, px (a multiple of 4; the canvas always covers ``DEFAULT_EXTENT``).
         frame: canvas frame, ``"target"`` (default) or ``"table"`` (:func:`sample_frame`).
+        init: the weights to start from: None or ``"scratch"`` (random initialisation),
+            ``"shipped"`` (the package's) or a folder holding ``<model>.pt`` and its JSON
+            (fine-tuning on new demonstrations; their canvas must be ``size`` and ``frame``).
         command: the command line to record (default ``sys.argv``).
 
     Returns:
@@ -324,6 +332,7 @@ def train_primitives(
     lr = DEFAULT_LR[model] if lr is None else float(lr)
     if labels not in LABEL_CHOICES:
         raise PrimitiveError(f"unknown label choice {labels!r}; use one of {LABEL_CHOICES}")
+    start, init_desc = _initial_weights(model, init)
     cfg = TrainConfig(
         model=model,
         epochs=epochs,
@@ -334,11 +343,14 @@ def train_primitives(
         labels=labels,
         size=int(size),
         frame=frame,
+        init="scratch" if start is None else _init_name(init),
     )
     if frame not in FRAMES:
         raise PrimitiveError(f"unknown canvas frame {frame!r}; use one of {FRAMES}")
     if cfg.size < 16 or cfg.size % 4:
         raise PrimitiveError(f"canvas size must be a multiple of 4 and >= 16, got {size}")
+    if init_desc:
+        _check_init_canvas(init_desc, cfg)
     torch.set_num_threads(max(1, threads))
     demos, metas = load_training_demos(data_dir)
     demos = [choose_label(d, labels) for d in demos]
@@ -351,6 +363,8 @@ def train_primitives(
     out.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(seed)  # torch's generator: initialisation and shuffling of this run only
     net = build_model(model, len(CHANNELS), **MODEL_KWARGS[model])
+    if start is not None:
+        net.load_state_dict(start)
     opt = torch.optim.AdamW(net.parameters(), lr=lr, weight_decay=cfg.weight_decay)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=max(epochs, 1))
     ckpt_path = out / "checkpoint.pt"
@@ -434,6 +448,7 @@ def train_primitives(
             "fingerprint": fingerprint,
         },
         "resumed_from_epoch": start_epoch,
+        "init": {"from": cfg.init, "sha256": init_desc.get("sha256")} if init_desc else None,
         "command": command if command is not None else portable_command(sys.argv),
         "val_errors_cm": errors_cm(net, val, cfg) if val else {},
         "train_errors_cm": errors_cm(net, train, cfg),
@@ -445,6 +460,45 @@ def train_primitives(
     }
     (out / f"{model}.json").write_text(json.dumps(desc, indent=2))
     return desc
+
+
+def _init_name(init: str | Path | None) -> str:
+    return (
+        "scratch"
+        if init in (None, "scratch")
+        else ("shipped" if init == "shipped" else Path(init).name)
+    )
+
+
+def _initial_weights(
+    model: str, init: str | Path | None
+) -> tuple[dict[str, torch.Tensor] | None, dict[str, Any]]:
+    """The state dict and description of the weights a run starts from (None, {}: scratch);
+    loaded and checked as a policy loads them (SHA-256, shapes, a finite forward pass)."""
+    if init in (None, "scratch"):
+        return None, {}
+    from cableroute.primitives.learned.policy import load_learned_policy
+
+    folder = None if init == "shipped" else Path(init)
+    if folder is not None and not folder.is_dir():
+        raise PrimitiveError(f"--init {init}: no such weights folder (or use shipped, scratch)")
+    policy = load_learned_policy(model, folder)
+    if policy.description.get("model_kwargs", {}) != MODEL_KWARGS[model]:
+        raise PrimitiveError(
+            f"--init {init}: its {model} network ({policy.description.get('model_kwargs')}) is "
+            f"not the one this version trains ({MODEL_KWARGS[model]})"
+        )
+    return {k: v.detach().clone() for k, v in policy.net.state_dict().items()}, policy.description
+
+
+def _check_init_canvas(desc: dict[str, Any], cfg: TrainConfig) -> None:
+    canvas = desc.get("canvas", {})
+    size, frame = int(canvas.get("size", 64)), str(canvas.get("frame", "table"))
+    if (size, frame) != (cfg.size, cfg.frame):
+        raise PrimitiveError(
+            f"--init {cfg.init}: its weights read a {size} px {frame}-frame canvas, this run "
+            f"a {cfg.size} px {cfg.frame}-frame one (use --canvas-size {size} --frame {frame})"
+        )
 
 
 def data_fingerprint(demos: Sequence[Demo]) -> str:
