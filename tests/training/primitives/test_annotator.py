@@ -98,6 +98,8 @@ def test_slack_of_straight_and_wavy_cables():
     ]
     assert _slack(v, np.array([[0.2, 0.21]]), v[-1]) == pytest.approx(0.0, abs=0.03)
     assert _slack(v, np.array([[0.9, 0.9]]), v[-1]) > 0.35  # without the fixture: slack
+    # held at the second node: no span (it once raised "cable needs at least 3 nodes")
+    assert _slack(straight, np.array([[0.9, 0.9]]), straight[1]) == 0.0
 
 
 @pytest.mark.slow

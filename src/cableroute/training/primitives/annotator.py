@@ -203,7 +203,7 @@ def _slack(
 ) -> float:
     """Cable length from the fixed end to the held node over the taut path's length, minus 1."""
     h = nearest_node(nodes, held_xy)
-    if h < 1:
+    if h < 2:  # held next to the fixed end: no span to be slack (and none to project onto)
         return 0.0
     part = nodes[: h + 1, :2]
     arc = float(polyline_lengths(part)[-1])
