@@ -28,11 +28,13 @@ def test_config_checks_and_seed_ranges():
 
 
 def test_fine_tuning_rounds_keep_each_shipped_models_canvas():
-    from cableroute.training.pipeline import _canvas_size
+    from cableroute.training.primitives.train import init_canvas_size
 
-    shipped = PipelineConfig(init="shipped", canvas_size=32)
-    assert (_canvas_size(shipped, "heatmap"), _canvas_size(shipped, "regression")) == (96, 64)
-    assert _canvas_size(PipelineConfig(canvas_size=32), "heatmap") == 32
+    assert (
+        init_canvas_size("heatmap", "shipped", 32),
+        init_canvas_size("regression", "shipped", 32),
+    ) == (96, 64)
+    assert init_canvas_size("heatmap", "scratch", 32) == 32
 
 
 def test_a_folder_keeps_one_configuration(tmp_path):

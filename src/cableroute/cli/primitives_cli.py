@@ -214,7 +214,7 @@ def run_train(args: argparse.Namespace) -> int:
     """Run ``cableroute train primitives``."""
     from importlib import resources
 
-    from cableroute.training.primitives.train import train_primitives
+    from cableroute.training.primitives.train import init_canvas_size, train_primitives
 
     models = ("heatmap", "regression") if args.model == "both" else (args.model,)
     if args.canvas_size is not None and args.canvas_size % 4:
@@ -238,7 +238,7 @@ def run_train(args: argparse.Namespace) -> int:
             progress=not args.no_progress,
             threads=args.threads,
             labels=args.labels,
-            size=args.canvas_size or _init_canvas_size(m, args.init),
+            size=args.canvas_size or init_canvas_size(m, args.init, 64),
             frame=args.frame,
             init=args.init,
             command=command,
@@ -255,18 +255,6 @@ def run_train(args: argparse.Namespace) -> int:
                 shutil.copy2(out / f"{m}{suffix}", dest / f"{m}{suffix}")
             print(f"installed {m} weights into {dest}")
     return 0
-
-
-def _init_canvas_size(model: str, init: str) -> int:
-    """The canvas size of the ``--init`` weights (64 for scratch)."""
-    if init == "scratch":
-        return 64
-    from cableroute.primitives.learned.policy import load_description
-
-    folder = None if init == "shipped" else Path(init)
-    if folder is not None and not folder.is_dir():
-        raise CableRouteError(f"--init {init}: no such weights folder (or use shipped, scratch)")
-    return int(load_description(model, folder).get("canvas", {}).get("size", 64))
 
 
 def main(argv: list[str] | None = None) -> int:

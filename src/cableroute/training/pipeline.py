@@ -194,7 +194,7 @@ def _annotate(cfg: PipelineConfig, k: int, out: Path, manifest: Manifest, progre
 
 
 def _train(cfg: PipelineConfig, k: int, out: Path, manifest: Manifest, progress: bool) -> Path:
-    from cableroute.training.primitives.train import train_primitives
+    from cableroute.training.primitives.train import init_canvas_size, train_primitives
 
     folders = [out / "data" / f"round-{i}" for i in range(k + 1)]
     dest = out / "weights" / f"round-{k}"
@@ -209,7 +209,7 @@ def _train(cfg: PipelineConfig, k: int, out: Path, manifest: Manifest, progress:
             model=model,
             epochs=cfg.epochs,
             seed=cfg.seed,
-            size=_canvas_size(cfg, model),
+            size=init_canvas_size(model, cfg.init, cfg.canvas_size),
             init=cfg.init,
             progress=progress,
             command=f"cableroute train pipeline (round {k}, {model})",
@@ -226,16 +226,6 @@ def _train(cfg: PipelineConfig, k: int, out: Path, manifest: Manifest, progress:
         }
         manifest.save(out)
     return dest
-
-
-def _canvas_size(cfg: PipelineConfig, model: str) -> int:
-    """The canvas a model trains on: ``cfg.canvas_size``, or its shipped weights' when the
-    run fine-tunes them."""
-    if cfg.init == "scratch":
-        return cfg.canvas_size
-    from cableroute.primitives.learned.policy import load_description
-
-    return int(load_description(model).get("canvas", {}).get("size", cfg.canvas_size))
 
 
 def _weights_folder(dest: Path, models: tuple[str, ...]) -> Path:

@@ -463,11 +463,28 @@ def train_primitives(
 
 
 def _init_name(init: str | Path | None) -> str:
-    return (
-        "scratch"
-        if init in (None, "scratch")
-        else ("shipped" if init == "shipped" else Path(init).name)
-    )
+    if init in (None, "scratch", "shipped"):
+        return init or "scratch"
+    return Path(init).name
+
+
+def _init_folder(init: str | Path) -> Path | None:
+    """The weights folder of ``--init`` (None: the package's, for ``shipped``)."""
+    if init == "shipped":
+        return None
+    if not Path(init).is_dir():
+        raise PrimitiveError(f"--init {init}: no such weights folder (or use shipped, scratch)")
+    return Path(init)
+
+
+def init_canvas_size(model: str, init: str | Path | None, default: int) -> int:
+    """The canvas size of ``model``'s ``init`` weights (``default`` for scratch)."""
+    if init in (None, "scratch"):
+        return default
+    from cableroute.primitives.learned.policy import load_description
+
+    desc = load_description(model, _init_folder(init))
+    return int(desc.get("canvas", {}).get("size", default))
 
 
 def _initial_weights(
@@ -479,10 +496,7 @@ def _initial_weights(
         return None, {}
     from cableroute.primitives.learned.policy import load_learned_policy
 
-    folder = None if init == "shipped" else Path(init)
-    if folder is not None and not folder.is_dir():
-        raise PrimitiveError(f"--init {init}: no such weights folder (or use shipped, scratch)")
-    policy = load_learned_policy(model, folder)
+    policy = load_learned_policy(model, _init_folder(init))
     if policy.description.get("model_kwargs", {}) != MODEL_KWARGS[model]:
         raise PrimitiveError(
             f"--init {init}: its {model} network ({policy.description.get('model_kwargs')}) is "
@@ -517,6 +531,7 @@ def data_fingerprint(demos: Sequence[Demo]) -> str:
 __all__ = [
     "TrainConfig",
     "train_primitives",
+    "init_canvas_size",
     "heatmap_target",
     "heatmap_loss",
     "demo_to_sample",
