@@ -8,7 +8,8 @@ import pytest
 from cableroute.core.planning import plan_route
 from cableroute.core.spatial import spatial_state
 from cableroute.evaluation.episode import run_episode
-from cableroute.execution.config import ExecutionConfig
+from cableroute.execution.actions import give_tether
+from cableroute.execution.config import STRETCH_STANDOFF, ExecutionConfig
 from cableroute.execution.executor import Executor
 from cableroute.primitives.rule import RulePolicy
 from cableroute.scenario.model import FixtureSpec
@@ -141,8 +142,10 @@ def test_a_trial_fails_with_its_over_stretching_step_else_its_last_failed_step()
     assert decisive_failure([]) is None
 
 
-def test_reach_guard_pulls_an_unreachable_place_back_and_records_it():
-    from cableroute.core.interfaces import PrimitiveAction, PrimitiveInput
+def _straight_cable_input():
+    """A straight 50-node cable along x under one post at (0, 0.05): its points, nodes and the
+    stretch + cross step's primitive input."""
+    from cableroute.core.interfaces import PrimitiveInput
 
     sc = straight_scenario(FixtureSpec("A", "single", (0.0, 0.05), (1,)))
     points = sc.fixture_points()
@@ -150,6 +153,42 @@ def test_reach_guard_pulls_an_unreachable_place_back_and_records_it():
     nodes = np.c_[x, np.zeros(50), np.zeros(50)]
     step = plan_route([-1], sc.goal_signs(), points).steps[0]
     inp = PrimitiveInput(nodes, np.array([p.position for p in points]), points, step)
+    return points, nodes, inp
+
+
+def test_stretch_standoff_moves_a_hold_near_the_fixture_back_within_the_tether():
+    from cableroute.core.interfaces import PrimitiveAction
+
+    points, nodes, inp = _straight_cable_input()
+    config = ExecutionConfig(stretch_standoff=0.09)
+    ex = Executor([object(), object()], None, points, RulePolicy(), config)  # type: ignore[list-item]
+    # 3 cm from the post: moved straight away from it to 9 cm, and recorded
+    close = PrimitiveAction("stretch", 0, tuple(nodes[20, :2]), 0.0, (-0.03, 0.05), 20, True)
+    moved = ex.stand_off(close, inp)
+    assert np.array(moved.place_xy) == pytest.approx([-0.09, 0.05])
+    assert moved.info["standoff"] == {"requested_place": [-0.03, 0.05], "moved": 0.06}
+    # far enough already: unchanged
+    far = PrimitiveAction("stretch", 0, tuple(nodes[20, :2]), 0.0, (-0.12, 0.0), 20, True)
+    assert ex.stand_off(far, inp) == far
+    # past the post, away from the clamp: the tether (the cable behind the held node) stops it
+    past = PrimitiveAction("stretch", 0, tuple(nodes[30, :2]), 0.0, (0.03, 0.05), 30, True)
+    anchor, radius = give_tether(nodes, nodes[30, :2])
+    held = ex.stand_off(past, inp)
+    assert np.linalg.norm(np.array(held.place_xy) - anchor) == pytest.approx(radius)
+    assert 0.04 < held.info["standoff"]["moved"] < 0.06
+    # off (0, the paper's protocol): unchanged
+    off = ExecutionConfig(stretch_standoff=0.0)
+    plain = Executor([object(), object()], None, points, RulePolicy(), off)  # type: ignore[list-item]
+    assert plain.config.stretch_standoff == 0.0
+    # a record from before the option ran without it
+    assert ExecutionConfig.from_dict({"closed_loop": True}).stretch_standoff == 0.0
+    assert ExecutionConfig().stretch_standoff == STRETCH_STANDOFF
+
+
+def test_reach_guard_pulls_an_unreachable_place_back_and_records_it():
+    from cableroute.core.interfaces import PrimitiveAction
+
+    points, nodes, inp = _straight_cable_input()
     ex = Executor([object(), object()], None, points, RulePolicy())  # type: ignore[list-item]
     far = PrimitiveAction("stretch", 0, tuple(nodes[6, :2]), 0.0, (0.35, 0.3), 6, True)
     guarded = ex.guard_reach(far, inp)
@@ -199,7 +238,9 @@ def test_execution_config_round_trips_and_reads_older_spellings():
     # older records: ``compliant`` is the force limit; their fraction of the post-force limit
     # (a quantity no arm senses) is dropped
     old = {"compliant": True, "compliance": 0.5, "force_limit_fraction": 0.7, "retry_budget": 2}
-    assert ExecutionConfig.from_dict(old) == ExecutionConfig(force_limit=True, retry_budget=2)
+    assert ExecutionConfig.from_dict(old) == ExecutionConfig(
+        force_limit=True, retry_budget=2, stretch_standoff=0.0
+    )
 
 
 class _MissingRobot:

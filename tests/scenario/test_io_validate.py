@@ -116,6 +116,20 @@ def test_unknown_shipped_name_lists_the_known_ones():
         load_scenario("paper-9")
 
 
+def test_generated_names_load_the_generators_scenarios():
+    from cableroute.scenario.generate import generate_scenario
+    from cableroute.scenario.hard import generate_hard_scenario
+
+    assert load_scenario("gen:7") == generate_scenario(7)
+    assert load_scenario("hard:2200003") == generate_hard_scenario(2200003)
+
+
+@pytest.mark.parametrize("name", ["hard:", "hard:x", "gen:-1", "gen:1.5"])
+def test_bad_generated_name_is_a_one_line_scenario_error(name):
+    with pytest.raises(ScenarioError, match=r"bad generated scenario .*<integer seed>|>= 0"):
+        load_scenario(name)
+
+
 def test_missing_file_is_a_scenario_error(tmp_path):
     with pytest.raises(ScenarioError, match=r"nope.toml: cannot read"):
         load_scenario(tmp_path / "nope.toml")

@@ -8,7 +8,7 @@ missing are reported and their trials skipped; rerun later to add them. The opti
 Examples::
 
     cableroute eval table1                          # paper Table I scenarios x 3 methods x 5 trials
-    cableroute eval table1 --perception ground_truth --loop open --no-force-limit  # the paper's protocol
+    cableroute eval table1 --perception ground_truth --loop open --no-force-limit --stretch-standoff 0  # the paper's protocol
     cableroute eval table2                          # paper Table II: 7 cables, heatmap
     cableroute eval random --count 200              # 200 generated scenarios (2-6 fixtures)
     cableroute eval hard                            # 200 hard scenarios, seeds held out from training

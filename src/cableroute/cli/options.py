@@ -1,7 +1,7 @@
 """The options every episode-running command shares, spelled once: ``route``, ``demo``, ``eval``.
 
 ``--policy``, ``--seed``, ``--perception``, ``--loop``, ``--force-limit`` / ``--no-force-limit``,
-``--far-off-fallback`` and ``--weights`` mean the same in every command and have the same defaults: the configuration
+``--far-off-fallback``, ``--stretch-standoff`` and ``--weights`` mean the same in every command and have the same defaults: the configuration
 of the README's results (estimated state, closed loop, force-limited arms, the best shipped
 policy). ``eval`` also takes lists (``--policy heatmap,rule``) and ``both`` for the modes.
 """
@@ -20,6 +20,7 @@ DEFAULT_PERCEPTION = "estimated"
 DEFAULT_LOOP = "closed"
 DEFAULT_FORCE_LIMIT = True
 DEFAULT_FAR_OFF_FALLBACK = "none"
+DEFAULT_STRETCH_STANDOFF = ExecutionConfig.stretch_standoff
 
 
 def add_episode_options(p: argparse.ArgumentParser, *, many: bool = False) -> None:
@@ -69,6 +70,14 @@ def add_episode_options(p: argparse.ArgumentParser, *, many: bool = False) -> No
         metavar="NAME",
         help="policy whose action runs instead of a prediction its policy flags as far off, "
         "e.g. rule (beyond the paper; default: none, the far-off one runs)",
+    )
+    p.add_argument(
+        "--stretch-standoff",
+        type=argtypes.real(0.0, 0.5),
+        default=DEFAULT_STRETCH_STANDOFF,
+        metavar="M",
+        help="a stretch before a cross or insert holds the cable at least this far from the "
+        f"fixture, m (beyond the paper; 0: off; default: {DEFAULT_STRETCH_STANDOFF:g})",
     )
     p.add_argument(
         "--weights",
@@ -161,6 +170,7 @@ def execution_config(args: argparse.Namespace, **extra: object) -> ExecutionConf
         closed_loop=args.loop == "closed",
         force_limit=bool(args.force_limit),
         far_off_fallback=fallback,
+        stretch_standoff=float(getattr(args, "stretch_standoff", DEFAULT_STRETCH_STANDOFF)),
         **extra,
     )
 

@@ -16,7 +16,9 @@ HELP = "print the plan of a scenario"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("scenario", help="shipped scenario name or path to a .toml file")
+    p.add_argument(
+        "scenario", help="shipped scenario name, gen:<seed>, hard:<seed> or path to a .toml file"
+    )
     p.add_argument(
         "--seed", type=argtypes.seed, default=None, help="trial seed (jitter); default: unjittered"
     )

@@ -7,7 +7,7 @@ Examples::
 
     cableroute route default --json out/ep.json
     cableroute route paper-3 --policy rule --video out/ep.mp4 --picture out/ep.png
-    cableroute route paper-1 --perception ground_truth --loop open --no-force-limit  # the paper's protocol
+    cableroute route paper-1 --perception ground_truth --loop open --no-force-limit --stretch-standoff 0  # the paper's protocol
 """
 
 from __future__ import annotations
@@ -24,7 +24,9 @@ HELP = "run one episode and write its JSON record"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("scenario", help="shipped scenario name or path to a .toml file")
+    p.add_argument(
+        "scenario", help="shipped scenario name, gen:<seed>, hard:<seed> or path to a .toml file"
+    )
     add_episode_options(p)
     p.add_argument("--video", default=None, help="write an MP4 or GIF of the episode")
     p.add_argument("--picture", default=None, help="write a PNG (or JPEG) of the final state")

@@ -17,7 +17,9 @@ HELP = "render the RGB-D image of a scenario"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("scenario", help="shipped scenario name or path to a .toml file")
+    p.add_argument(
+        "scenario", help="shipped scenario name, gen:<seed>, hard:<seed> or path to a .toml file"
+    )
     p.add_argument(
         "--out", default="out/scene.png", help="output PNG or JPEG (RGB | depth side by side)"
     )

@@ -251,6 +251,11 @@ def protocol_text(cfg: EvalConfig) -> str:
         arms
         + ("; the reach guard on" if ex.reach_guard else "")
         + (
+            f"; stretches held at least {100 * ex.stretch_standoff:g} cm from the fixture"
+            if ex.stretch_standoff
+            else ""
+        )
+        + (
             f"; a prediction its policy flags as far off replaced by the {ex.far_off_fallback} "
             "policy's action"
             if ex.far_off_fallback

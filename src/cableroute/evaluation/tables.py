@@ -266,7 +266,7 @@ def _used(row: Row, key: str, old_key: str) -> bool:
 
 def execution_notes(rows: Iterable[Row]) -> list[str]:
     """Notes on the beyond-paper execution options the trials used (force limit, reach guard,
-    far-off fallback)."""
+    stretch standoff, far-off fallback)."""
     rows = list(rows)
     notes = []
     for key, old_key, what in (
@@ -276,6 +276,11 @@ def execution_notes(rows: Iterable[Row]) -> list[str]:
             "force-limited arms (`--force-limit`: a pull stops at 70 % of the fixture-force limit)",
         ),
         ("reach_guard", "reach_guard", "the reach guard (`--reach-guard`)"),
+        (
+            "stretch_standoff",
+            "stretch_standoff",
+            "stretches held back from the fixture (`--stretch-standoff`)",
+        ),
         (
             "far_off_fallback",
             "far_off_fallback",

@@ -30,16 +30,15 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from cableroute.core.errors import CableRouteError, ScenarioError
+from cableroute.core.errors import CableRouteError
 from cableroute.core.types import LOOP_MODES, PERCEPTION_MODES
 from cableroute.scenario.cables import PRESETS
+from cableroute.scenario.io import GENERATED_PREFIX, HARD_PREFIX, generated_seed, load_scenario
 from cableroute.scenario.model import Scenario
 
 SUITES = ("table1", "table2", "random", "hard", "custom")
 PAPER_SCENARIOS = ("paper-1", "paper-2", "paper-3", "paper-4")
 PAPER_POLICIES = ("rule", "regression", "heatmap")
-GENERATED_PREFIX = "gen:"
-HARD_PREFIX = "hard:"
 DEFAULT_TRIALS = 5
 DEFAULT_RANDOM = 100
 DEFAULT_HARD = 200
@@ -135,38 +134,18 @@ def hard_name(seed: int) -> str:
     return f"{HARD_PREFIX}{int(seed)}"
 
 
-def _seed_of(scenario: str, prefix: str) -> int:
-    text = scenario[len(prefix) :]
-    try:
-        seed = int(text)
-    except ValueError:
-        raise ScenarioError(
-            f"bad generated scenario {scenario!r}: expected {prefix}<integer seed>"
-        ) from None
-    if seed < 0:
-        raise ScenarioError(f"bad generated scenario {scenario!r}: the seed must be >= 0")
-    return seed
-
-
 def resolve_scenario(spec: TrialSpec) -> Scenario:
     """The base scenario of a trial (before the trial's jitter), with its cable override applied.
 
     Raises:
         ScenarioError: unknown scenario, malformed file, or bad generated-scenario string.
     """
-    if spec.scenario.startswith(HARD_PREFIX):
-        from cableroute.scenario.hard import generate_hard_scenario
-
-        scenario = generate_hard_scenario(_seed_of(spec.scenario, HARD_PREFIX))
-    elif spec.scenario.startswith(GENERATED_PREFIX):
+    if spec.scenario.startswith(GENERATED_PREFIX):
         from cableroute.scenario.generate import generate_scenario
 
-        scenario = generate_scenario(
-            _seed_of(spec.scenario, GENERATED_PREFIX), n_fixtures=tuple(spec.fixtures)
-        )
+        seed = generated_seed(spec.scenario, GENERATED_PREFIX)
+        scenario = generate_scenario(seed, n_fixtures=tuple(spec.fixtures))
     else:
-        from cableroute.scenario.io import load_scenario
-
         scenario = load_scenario(spec.scenario)
     if spec.cable is not None:
         cable = dataclasses.replace(PRESETS[spec.cable], vertices=scenario.cable.vertices)

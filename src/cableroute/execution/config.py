@@ -70,6 +70,12 @@ class RobotLimits:
     sustain_time: float = 0.02
 
 
+STRETCH_STANDOFF = 0.09
+"""m: a stretch before a cross or insert holds the cable at least this far from the step's
+fixture point (``ExecutionConfig.stretch_standoff``; docs/decisions.md, "The stretch stands
+off")."""
+
+
 @dataclass(frozen=True)
 class ExecutionConfig:
     """How an episode is run; recorded with every evaluation exactly as run.
@@ -98,6 +104,12 @@ class ExecutionConfig:
         reach_guard: pull every policy's place point back within the cable's reach
             (:mod:`cableroute.primitives.reach`; beyond the paper, opt-in).
         reach_taut: fraction of the available cable length the guard lets a place use.
+        stretch_standoff: m; a stretch before a cross or insert whose place lies closer than
+            this to the step's fixture is moved back, away from the fixture, to this distance
+            (as far as the cable behind the held node allows, :func:`~cableroute.execution.
+            actions.give_tether`): holding the cable within a few centimetres of the fixture
+            left too little cable to bend round it (beyond the paper; 0: off, as the paper;
+            docs/decisions.md, "The stretch stands off").
         far_off_fallback: the registered policy (:mod:`cableroute.primitives.registry`) whose
             action is executed instead when a policy flags its own prediction as far off
             (failure mode C's "far-off prediction"; the learned action is kept in the new
@@ -119,6 +131,7 @@ class ExecutionConfig:
     )
     reach_guard: bool = False
     reach_taut: float = 0.95
+    stretch_standoff: float = STRETCH_STANDOFF
     far_off_fallback: str = ""
 
     @property
@@ -149,8 +162,10 @@ class ExecutionConfig:
     def from_dict(cls, d: dict[str, Any]) -> ExecutionConfig:
         """Inverse of :meth:`to_dict` (unknown keys ignored; ``compliant`` of older records reads
         as ``force_limit``; their ``force_limit_fraction``/``compliance``, a fraction of the
-        fixture-force limit that the arms no longer sense, is dropped)."""
+        fixture-force limit that the arms no longer sense, is dropped; records without
+        ``stretch_standoff`` predate it: 0)."""
         d = dict(d)
+        d.setdefault("stretch_standoff", 0.0)  # records from before the option had none
         if "compliant" in d:
             d.setdefault("force_limit", d.pop("compliant"))
         known = {f.name for f in fields(cls)}

@@ -38,7 +38,7 @@ from cableroute.core.interfaces import (
 from cableroute.core.planning import CableReach, Plan, Step, plan_route
 from cableroute.core.spatial import spatial_state
 from cableroute.core.types import FixturePoint, PrimitiveKind
-from cableroute.execution.actions import execute_action, release_all
+from cableroute.execution.actions import execute_action, give_tether, release_all
 from cableroute.execution.config import ExecutionConfig
 from cableroute.execution.judge import (
     Verdict,
@@ -52,6 +52,7 @@ from cableroute.primitives.base import (
     channel_posts,
     nearest_node,
     repeats,
+    setback_within,
     step_primitives,
     vary_action,
 )
@@ -189,6 +190,35 @@ class Executor:
         }
         return replace(action, place_xy=(float(check.place[0]), float(check.place[1])), info=info)
 
+    def stand_off(self, action: PrimitiveAction, inp: PrimitiveInput) -> PrimitiveAction:
+        """A stretch whose place lies closer than ``config.stretch_standoff`` to the step's
+        fixture, moved straight away from it to that distance, no further from the clamp's
+        exit than the cable behind the held node allows (:func:`give_tether`); the action
+        unchanged when it is far enough, alone in its step, or cannot move. ``info["standoff"]``
+        keeps the policy's place and how far it moved."""
+        if len(step_primitives(inp.step)) < 2:
+            return action
+        want = float(self.config.stretch_standoff)
+        target = np.asarray(inp.target_xy, dtype=float)[:2]
+        place = np.asarray(action.place_xy, dtype=float)
+        away = place - target
+        if float(np.linalg.norm(away)) < 1e-3:  # on the fixture: back towards the pick
+            away = np.asarray(action.pick_xy, dtype=float) - target
+        size = float(np.linalg.norm(away))
+        dist = float(np.linalg.norm(place - target))
+        if dist >= want or size < 1e-3:
+            return action
+        anchor, radius = give_tether(inp.nodes, action.pick_xy, inp.clamp_length)
+        moved = setback_within(place, away / size, want - dist, anchor, radius)
+        if moved is None or moved <= 0.0:
+            return action
+        new = place + moved * away / size
+        info = {
+            **action.info,
+            "standoff": {"requested_place": [float(v) for v in place], "moved": round(moved, 4)},
+        }
+        return replace(action, place_xy=(float(new[0]), float(new[1])), info=info)
+
     def fall_back(
         self, action: PrimitiveAction, inp: PrimitiveInput, kind: PrimitiveKind
     ) -> PrimitiveAction:
@@ -239,6 +269,8 @@ class Executor:
                 action = self.fall_back(action, inp, kind)
             if self.config.reach_guard:
                 action = self.guard_reach(action, inp)
+            if kind == "stretch" and self.config.stretch_standoff > 0:
+                action = self.stand_off(action, inp)
             failed = self._failed.setdefault((step.fixture_index, step.target_sign, kind), [])
             if failed and repeats(action, failed):
                 action = vary_action(action, inp, len(failed))

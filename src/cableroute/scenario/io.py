@@ -341,22 +341,56 @@ def _parse(text: bytes, label: str, source: str) -> Scenario:
     return scenario_from_dict(data, source=source)
 
 
+GENERATED_PREFIX = "gen:"
+"""Scenario name prefix of a generated scenario: ``gen:<seed>``."""
+
+HARD_PREFIX = "hard:"
+"""Scenario name prefix of a generated hard scenario: ``hard:<seed>``."""
+
+
+def generated_seed(name: str, prefix: str) -> int:
+    """The generator seed of a generated scenario's name (``gen:12`` -> 12).
+
+    Raises:
+        ScenarioError: the part after ``prefix`` is not an integer >= 0.
+    """
+    text = name[len(prefix) :]
+    try:
+        seed = int(text)
+    except ValueError:
+        raise ScenarioError(
+            f"bad generated scenario {name!r}: expected {prefix}<integer seed>"
+        ) from None
+    if seed < 0:
+        raise ScenarioError(f"bad generated scenario {name!r}: the seed must be >= 0")
+    return seed
+
+
 def load_scenario(path_or_name: str | Path) -> Scenario:
-    """Load a scenario from a ``.toml`` file or by the name of a shipped scenario.
+    """Load a scenario from a ``.toml`` file, by the name of a shipped scenario, or generated.
 
     Args:
         path_or_name: a path (``Path``, or a string ending in ``.toml`` or containing a path
-            separator), or a shipped name such as ``"default"`` or ``"paper-1"``
-            (:func:`list_scenarios`).
+            separator), a shipped name such as ``"default"`` or ``"paper-1"``
+            (:func:`list_scenarios`), ``"gen:<seed>"`` (a generated scenario, the ``random``
+            suite's 2-6 fixtures) or ``"hard:<seed>"`` (a generated hard scenario).
 
     Returns:
-        The validated scenario; ``source`` is the file it was read from.
+        The validated scenario; ``source`` is the file it was read from (generated: "").
 
     Raises:
         ScenarioError: unknown name, unreadable file, or invalid content (one line naming the
             file and key).
     """
     text = str(path_or_name)
+    if not isinstance(path_or_name, Path) and text.startswith(HARD_PREFIX):
+        from cableroute.scenario.hard import generate_hard_scenario
+
+        return generate_hard_scenario(generated_seed(text, HARD_PREFIX))
+    if not isinstance(path_or_name, Path) and text.startswith(GENERATED_PREFIX):
+        from cableroute.scenario.generate import generate_scenario
+
+        return generate_scenario(generated_seed(text, GENERATED_PREFIX))
     if isinstance(path_or_name, Path) or text.endswith(".toml") or "/" in text or "\\" in text:
         path = Path(path_or_name)
         try:
@@ -369,7 +403,8 @@ def load_scenario(path_or_name: str | Path) -> Scenario:
         close = difflib.get_close_matches(text, known, n=1, cutoff=0.6)
         hint = f' (did you mean "{close[0]}"?)' if close else ""
         raise ScenarioError(
-            f"unknown scenario {text!r}{hint}; shipped scenarios: {', '.join(known)} (or give a path to a .toml file)"
+            f"unknown scenario {text!r}{hint}; shipped scenarios: {', '.join(known)} "
+            f"(or {GENERATED_PREFIX}<seed>, {HARD_PREFIX}<seed>, or a path to a .toml file)"
         )
     res = _shipped().joinpath(f"{text}.toml")
     return _parse(res.read_bytes(), f"{text}.toml", str(res))
