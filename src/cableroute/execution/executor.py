@@ -201,12 +201,13 @@ class Executor:
         want = float(self.config.stretch_standoff)
         target = np.asarray(inp.target_xy, dtype=float)[:2]
         place = np.asarray(action.place_xy, dtype=float)
-        away = place - target
-        if float(np.linalg.norm(away)) < 1e-3:  # on the fixture: back towards the pick
-            away = np.asarray(action.pick_xy, dtype=float) - target
-        size = float(np.linalg.norm(away))
         dist = float(np.linalg.norm(place - target))
-        if dist >= want or size < 1e-3:
+        if dist >= want:
+            return action
+        # straight away from the fixture; from a place on the fixture, back towards the pick
+        away = place - target if dist >= 1e-3 else np.asarray(action.pick_xy, float) - target
+        size = float(np.linalg.norm(away))
+        if size < 1e-3:
             return action
         anchor, radius = give_tether(inp.nodes, action.pick_xy, inp.clamp_length)
         moved = setback_within(place, away / size, want - dist, anchor, radius)

@@ -376,20 +376,19 @@ def load_scenario(path_or_name: str | Path) -> Scenario:
             suite's 2-6 fixtures) or ``"hard:<seed>"`` (a generated hard scenario).
 
     Returns:
-        The validated scenario; ``source`` is the file it was read from (generated: "").
+        The validated scenario; ``source`` is the file it was read from (generated: None).
 
     Raises:
         ScenarioError: unknown name, unreadable file, or invalid content (one line naming the
             file and key).
     """
     text = str(path_or_name)
-    if not isinstance(path_or_name, Path) and text.startswith(HARD_PREFIX):
+    if not isinstance(path_or_name, Path) and text.startswith((HARD_PREFIX, GENERATED_PREFIX)):
+        from cableroute.scenario.generate import generate_scenario
         from cableroute.scenario.hard import generate_hard_scenario
 
-        return generate_hard_scenario(generated_seed(text, HARD_PREFIX))
-    if not isinstance(path_or_name, Path) and text.startswith(GENERATED_PREFIX):
-        from cableroute.scenario.generate import generate_scenario
-
+        if text.startswith(HARD_PREFIX):
+            return generate_hard_scenario(generated_seed(text, HARD_PREFIX))
         return generate_scenario(generated_seed(text, GENERATED_PREFIX))
     if isinstance(path_or_name, Path) or text.endswith(".toml") or "/" in text or "\\" in text:
         path = Path(path_or_name)
