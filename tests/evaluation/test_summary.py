@@ -26,7 +26,10 @@ def test_summary_has_a_row_per_folder_and_a_column_per_policy(tmp_path):
     )
     table = results_summary([a])
     assert table.headers == ("Evaluation", "Heatmap", "Rule-based", "Episodes/min")
-    assert table.rows[0][0].startswith("custom: estimated, closed, force-limited")
+    budget = CONFIG.execution.retry_budget
+    assert table.rows[0][0].startswith(
+        f"custom: estimated, closed (+{budget} steps), force-limited"
+    )
     assert table.rows[0][1].startswith("2/2 [")
     assert table.rows[0][2].startswith("1/2 [") and table.rows[0][2].endswith("A1")
     assert table.rows[0][3] == ""  # its eval_info records no run

@@ -16,6 +16,7 @@ from cableroute.evaluation.tables import (
     all_tables,
     random_benchmark,
     random_by_posts,
+    success_by_retry_budget,
     table1,
     table2,
     tally,
@@ -330,3 +331,27 @@ def test_execution_notes_name_the_beyond_paper_options_the_trials_used():
     notes = execution_notes([both, plain])
     assert any("1 of 2 trials" in n and "--far-off-fallback" in n for n in notes)
     assert not any("fallback" in n for n in execution_notes([plain]))
+
+
+def _closed(outcome: str, seed: int, extra: int, budget: int = 3) -> dict:
+    r = row("hard:5", "heatmap", outcome, seed, closed_loop=True)
+    r["record"]["plan"] = ["1. cross A", "2. cross B"]
+    r["record"]["steps"] = [{"failure_mode": None}] * (2 + extra)
+    r["execution"]["retry_budget"] = budget
+    return r
+
+
+def test_success_by_retry_budget_counts_trials_routed_within_each_budget():
+    rows = [
+        _closed("success", 0, 0),
+        _closed("success", 1, 0),
+        _closed("success", 2, 2),
+        _closed("success", 3, 3),
+        _closed("B", 4, 3),
+        row("paper-1", "heatmap", "success", 9),  # open loop: not counted
+    ]
+    t = success_by_retry_budget(rows)
+    assert t.headers == ("Method", "+0", "+1", "+2", "+3")
+    assert t.rows == (("Heatmap", "2/5", "2/5", "3/5", "4/5"),)
+    assert any(x.title.startswith("Closed-loop success by extra steps") for x in all_tables(rows))
+    assert success_by_retry_budget([row("paper-1", "rule", "success", 0)]) is None

@@ -5,6 +5,7 @@ import json
 import numpy as np
 import pytest
 
+from cableroute.core.errors import CableRouteError
 from cableroute.core.planning import plan_route
 from cableroute.core.spatial import spatial_state
 from cableroute.evaluation.episode import run_episode
@@ -391,3 +392,11 @@ def _first_input(ex, nodes):
         step=ex.plan(ex._state(nodes)).steps[0],
         cable_radius=0.006,
     )
+
+
+@pytest.mark.parametrize(
+    "bad", [{"retry_budget": -1}, {"retry_budget": 2.5}, {"stretch_standoff": float("nan")}]
+)
+def test_execution_config_refuses_a_bad_budget_or_standoff(bad):
+    with pytest.raises(CableRouteError, match=next(iter(bad))):
+        ExecutionConfig(**bad)

@@ -21,6 +21,7 @@ DEFAULT_LOOP = "closed"
 DEFAULT_FORCE_LIMIT = True
 DEFAULT_FAR_OFF_FALLBACK = "none"
 DEFAULT_STRETCH_STANDOFF = ExecutionConfig.stretch_standoff
+DEFAULT_RETRY_BUDGET = ExecutionConfig.retry_budget
 
 
 def add_episode_options(p: argparse.ArgumentParser, *, many: bool = False) -> None:
@@ -56,6 +57,14 @@ def add_episode_options(p: argparse.ArgumentParser, *, many: bool = False) -> No
         default=DEFAULT_LOOP,
         choices=[*LOOP_MODES, *(["both"] if many else [])],
         help=f"open: the paper's protocol; closed: re-plan after every step (default: {DEFAULT_LOOP})",
+    )
+    p.add_argument(
+        "--retry-budget",
+        type=argtypes.whole(0, 50),
+        default=DEFAULT_RETRY_BUDGET,
+        metavar="N",
+        help="closed loop: planned steps allowed beyond the initial plan's length "
+        f"(default: {DEFAULT_RETRY_BUDGET})",
     )
     p.add_argument(
         "--force-limit",
@@ -171,6 +180,7 @@ def execution_config(args: argparse.Namespace, **extra: object) -> ExecutionConf
         force_limit=bool(args.force_limit),
         far_off_fallback=fallback,
         stretch_standoff=float(getattr(args, "stretch_standoff", DEFAULT_STRETCH_STANDOFF)),
+        retry_budget=int(getattr(args, "retry_budget", DEFAULT_RETRY_BUDGET)),
         **extra,
     )
 

@@ -40,9 +40,12 @@ def _label(info: dict[str, Any], folder: Path) -> str:
     suite = str(config.get("suite") or info.get("suite") or folder.name)
     label = _SUITE_LABELS.get(suite, suite)
     ex = config.get("execution") or {}
+    loops = "/".join(config.get("loops") or []) or ("closed" if ex.get("closed_loop") else "open")
+    if "closed" in loops and "retry_budget" in ex:
+        loops = loops.replace("closed", f"closed (+{ex['retry_budget']} steps)")
     bits = [
         "/".join(config.get("perception") or []) or ("estimated" if suite == "table2" else "?"),
-        "/".join(config.get("loops") or []) or ("closed" if ex.get("closed_loop") else "open"),
+        loops,
     ]
     if ex.get("force_limit") or config.get("compliant"):  # older eval_info: per-trial key
         bits.append("force-limited")
@@ -148,7 +151,8 @@ def results_summary(folders: Sequence[str | Path]) -> Table:
         0,
         "Successes / trials [95 % Wilson interval], then the failed trials' modes: A "
         "over-stretching, B slack or not routed, C far-off prediction or missed grasp, D wrongly "
-        "estimated state; other: the episode stopped on an error. Episodes/min: all "
+        "estimated state; other: the episode stopped on an error. Closed (+N steps): "
+        "re-planned after every step, with N steps allowed beyond the initial plan. Episodes/min: all "
         "policies' trials of the suite over its wall time. " + _provenance(infos),
     )
     return Table(

@@ -549,6 +549,45 @@ def hard_by_family(rows: Iterable[Row]) -> Table:
     )
 
 
+def extra_steps(row: Row) -> int:
+    """Steps a trial took beyond its initial plan's length (negative: fewer)."""
+    rec = row.get("record") or {}
+    return len(rec.get("steps") or []) - len(rec.get("plan") or [])
+
+
+def success_by_retry_budget(rows: Iterable[Row]) -> Table | None:
+    """Closed-loop successes per method had the trials been allowed fewer extra steps.
+
+    The retry budget only cuts the re-planning loop short, and a seeded trial replays the same
+    steps (docs/decisions.md, "The retry budget"), so a trial that ended routed after ``e``
+    extra steps is routed under any budget of at least ``e``; a budget below ``e`` would have
+    stopped it unrouted. None without closed-loop trials.
+    """
+    sel = _select(rows, lambda s: bool(s.get("closed_loop")))
+    if not sel:
+        return None
+    budget = max(int((r.get("execution") or {}).get("retry_budget", 0)) for r in sel)
+    groups: dict[str, list[Row]] = defaultdict(list)
+    for r in sel:
+        groups[_spec(r)["policy"]].append(r)
+    order = {p: i for i, p in enumerate(PAPER_POLICIES)}
+    out_rows = []
+    for pol in sorted(groups, key=lambda p: (order.get(p, 99), p)):
+        group = [r for r in groups[pol] if r.get("status", "done") == "done"]
+        routed = [extra_steps(r) for r in group if outcome(r) == "success"]
+        out_rows.append(
+            (
+                METHOD_NAMES.get(pol, pol),
+                *(f"{sum(e <= k for e in routed)}/{len(group)}" for k in range(budget + 1)),
+            )
+        )
+    return Table(
+        title=f"Closed-loop success by extra steps allowed (the trials ran with {budget})",
+        headers=("Method", *(f"+{k}" for k in range(budget + 1))),
+        rows=tuple(out_rows),
+    )
+
+
 def summary(rows: Iterable[Row]) -> Table:
     """One line per configuration (scenario, policy, cable, perception, loop) of any results file."""
     sel = _select(rows, lambda s: True)
@@ -627,6 +666,9 @@ def all_tables(rows: Sequence[Row]) -> list[Table]:
         out += [random_benchmark(rows), random_by_posts(rows)]
     if any(str(_spec(r).get("scenario", "")).startswith("hard:") for r in rows):
         out.append(hard_by_family(rows))
+    by_budget = success_by_retry_budget(rows)
+    if by_budget is not None and len(by_budget.headers) > 2:
+        out.append(by_budget)
     out.append(summary(rows))
     return out
 
@@ -648,6 +690,7 @@ __all__ = [
     "percent",
     "random_benchmark",
     "random_by_posts",
+    "success_by_retry_budget",
     "summary",
     "table1",
     "table2",

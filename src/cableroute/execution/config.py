@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import math
+import numbers
 from dataclasses import asdict, dataclass, field, fields
 from typing import Any
+
+from cableroute.core.errors import CableRouteError
 
 
 @dataclass(frozen=True)
@@ -76,6 +80,12 @@ fixture point (``ExecutionConfig.stretch_standoff``; docs/decisions.md, "The str
 off")."""
 
 
+RETRY_BUDGET = 10
+"""Default closed-loop retry budget: steps beyond the initial plan. On 179 hard training
+scenarios the heatmap routed 79 within 3, 94 within 6 and 104 within 10 (docs/decisions.md,
+"The retry budget")."""
+
+
 @dataclass(frozen=True)
 class ExecutionConfig:
     """How an episode is run; recorded with every evaluation exactly as run.
@@ -83,7 +93,9 @@ class ExecutionConfig:
     Attributes:
         closed_loop: re-plan from the observed state after every step (beyond the paper's
             open-loop protocol).
-        retry_budget: closed loop only: planned steps allowed beyond the initial plan's length.
+        retry_budget: closed loop only: planned steps allowed beyond the initial plan's length
+            (:data:`RETRY_BUDGET`; each failed step re-planned from the observed state costs
+            one).
         limits: failure-mode-A thresholds.
         settle_time: time the cable is left to settle after both grippers let go, s.
         force_limit: force-limited arms (beyond the paper): a holding motion stops, yields
@@ -119,7 +131,7 @@ class ExecutionConfig:
     """
 
     closed_loop: bool = False
-    retry_budget: int = 3
+    retry_budget: int = RETRY_BUDGET
     limits: Limits = field(default_factory=Limits)
     settle_time: float = 0.5
     force_limit: bool = False
@@ -133,6 +145,18 @@ class ExecutionConfig:
     reach_taut: float = 0.95
     stretch_standoff: float = STRETCH_STANDOFF
     far_off_fallback: str = ""
+
+    def __post_init__(self) -> None:
+        if isinstance(self.retry_budget, bool) or not isinstance(
+            self.retry_budget, numbers.Integral
+        ):
+            raise CableRouteError(f"retry_budget must be a whole number, got {self.retry_budget!r}")
+        if self.retry_budget < 0:
+            raise CableRouteError(f"retry_budget must be >= 0, got {self.retry_budget}")
+        if not (math.isfinite(self.stretch_standoff) and self.stretch_standoff >= 0):
+            raise CableRouteError(
+                f"stretch_standoff must be a finite distance >= 0 m, got {self.stretch_standoff}"
+            )
 
     @property
     def loop(self) -> str:

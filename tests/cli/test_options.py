@@ -1,0 +1,37 @@
+from __future__ import annotations
+
+import argparse
+
+import pytest
+
+from cableroute.cli import options
+from cableroute.execution.config import ExecutionConfig
+
+
+def _parse(argv: list[str]) -> argparse.Namespace:
+    p = argparse.ArgumentParser()
+    options.add_episode_options(p)
+    return p.parse_args(argv)
+
+
+def test_shared_options_default_to_the_execution_config_defaults():
+    config = options.execution_config(_parse([]))
+    default = ExecutionConfig()
+    assert config.closed_loop
+    assert config.retry_budget == default.retry_budget
+    assert config.stretch_standoff == default.stretch_standoff
+
+
+def test_retry_budget_and_standoff_reach_the_execution_config():
+    config = options.execution_config(
+        _parse(["--retry-budget", "0", "--stretch-standoff", "0", "--loop", "open"])
+    )
+    assert config.retry_budget == 0 and config.stretch_standoff == 0.0 and not config.closed_loop
+
+
+@pytest.mark.parametrize("bad", ["-1", "2.5", "x", "51"])
+def test_a_bad_retry_budget_is_a_usage_error(bad, capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        _parse(["--retry-budget", bad])
+    assert exit_info.value.code == 2
+    assert "--retry-budget" in capsys.readouterr().err
