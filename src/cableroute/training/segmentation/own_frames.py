@@ -23,8 +23,15 @@ from cableroute.core.errors import PerceptionError
 from cableroute.perception.color_filter import HSVThresholds
 from cableroute.training.segmentation.self_label import LabelReport, prepare_user_frames
 
-DEFAULT_LONG_SIDE = 640
-"""Long side of the training frames, px (the frames are scaled to it, aspect kept)."""
+
+def _starting_segmenter(init: str | Path) -> Any:
+    """The segmenter of the starting weights (the shipped one for ``"scratch"`` too: its
+    architecture and input size are the ones trained afresh)."""
+    from cableroute.perception.segmenter import Segmenter
+
+    if str(init) in ("shipped", "scratch"):
+        return Segmenter.default()
+    return Segmenter.from_checkpoint(init)
 
 
 @dataclass(frozen=True)
@@ -135,13 +142,10 @@ def train_on_own_frames(
     t0 = time.perf_counter()
     out = Path(out_dir)
     data = out / "data"
-    net = None
-    if net_labels:
-        if str(init) == "scratch":
-            raise PerceptionError("net labels need starting weights (init 'shipped' or a path)")
-        from cableroute.perception.segmenter import Segmenter
-
-        net = Segmenter.default() if str(init) == "shipped" else Segmenter.from_checkpoint(init)
+    if net_labels and str(init) == "scratch":
+        raise PerceptionError("net labels need starting weights (init 'shipped' or a path)")
+    start = _starting_segmenter(init)
+    net = start if net_labels else None
     labels = prepare_user_frames(
         frames,
         data,
@@ -155,7 +159,8 @@ def train_on_own_frames(
     )
     meta = read_meta(data)
     h, w = meta["frame_size"]
-    s = DEFAULT_LONG_SIDE / max(h, w)
+    # the frames at the scale the starting weights segment them (their input's long side)
+    s = max(start.input_size) / max(h, w)
     size = (int(round(h * s)), int(round(w * s)))
     if min(size) < min(crop):
         raise PerceptionError(f"frames of {h}x{w} px are too small for {crop} crops")
@@ -165,12 +170,9 @@ def train_on_own_frames(
 
         bg = read_rgb(data / "background.png")
         backgrounds = [cv2.resize(bg, (size[1], size[0]), interpolation=cv2.INTER_AREA)]
-    if str(init) == "scratch":  # the shipped architecture, freshly initialised
-        from cableroute.perception.segmenter import Segmenter
-
-        arch = Segmenter.default().model.arch_config()
-    else:  # train_segmentation takes the architecture of the init weights
-        arch = {"base": 8, "depth": 4, "unshuffle": 2, "decoder_convs": 2}
+    # from scratch: the shipped architecture, freshly initialised; otherwise
+    # train_segmentation takes the starting weights' own
+    arch = start.model.arch_config()
     n_lab = labels.labelled
     repeats = max(1, int(np.ceil(samples_per_epoch / max(1, round(n_lab * (1 - val_fraction))))))
     rep = train_segmentation(
