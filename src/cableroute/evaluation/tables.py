@@ -573,7 +573,7 @@ def success_by_retry_budget(rows: Iterable[Row]) -> Table | None:
     order = {p: i for i, p in enumerate(PAPER_POLICIES)}
     out_rows = []
     for pol in sorted(groups, key=lambda p: (order.get(p, 99), p)):
-        group = [r for r in groups[pol] if r.get("status", "done") == "done"]
+        group = groups[pol]  # _select kept finished trials only
         routed = [extra_steps(r) for r in group if outcome(r) == "success"]
         out_rows.append(
             (
