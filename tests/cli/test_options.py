@@ -20,6 +20,11 @@ def test_shared_options_default_to_the_execution_config_defaults():
     assert config.closed_loop
     assert config.retry_budget == default.retry_budget
     assert config.stretch_standoff == default.stretch_standoff
+    assert config.confirm_route == default.confirm_route
+
+
+def test_no_confirm_route_turns_the_check_off():
+    assert not options.execution_config(_parse(["--no-confirm-route"])).confirm_route
 
 
 def test_retry_budget_and_standoff_reach_the_execution_config():

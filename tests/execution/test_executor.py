@@ -240,7 +240,7 @@ def test_execution_config_round_trips_and_reads_older_spellings():
     # (a quantity no arm senses) is dropped
     old = {"compliant": True, "compliance": 0.5, "force_limit_fraction": 0.7, "retry_budget": 2}
     assert ExecutionConfig.from_dict(old) == ExecutionConfig(
-        force_limit=True, retry_budget=2, stretch_standoff=0.0
+        force_limit=True, retry_budget=2, stretch_standoff=0.0, confirm_route=False
     )
 
 
@@ -395,8 +395,65 @@ def _first_input(ex, nodes):
 
 
 @pytest.mark.parametrize(
-    "bad", [{"retry_budget": -1}, {"retry_budget": 2.5}, {"stretch_standoff": float("nan")}]
+    "bad",
+    [
+        {"retry_budget": -1},
+        {"retry_budget": 2.5},
+        {"stretch_standoff": float("nan")},
+        {"confirm_margin": -0.01},
+    ],
 )
-def test_execution_config_refuses_a_bad_budget_or_standoff(bad):
+def test_execution_config_refuses_a_bad_budget_or_distance(bad):
     with pytest.raises(CableRouteError, match=next(iter(bad))):
         ExecutionConfig(**bad)
+
+
+def _short_executor(config):
+    """An executor on a static estimate that passes post A on its goal side but ends 1 cm past
+    it (the judge's geometry: not routed), with grasps that always miss."""
+    sc = straight_scenario(FixtureSpec("A", "single", (0.0, 0.04), (1,)))
+    nodes = np.column_stack([np.linspace(-0.38, 0.01, 50), np.zeros(50), np.full(50, 0.006)])
+    ex = Executor(
+        (_MissingRobot("r0"), _MissingRobot("r1")),
+        _StaticSource(nodes),
+        sc.fixture_points(),
+        RulePolicy(),
+        config,
+        cable_radius=0.006,
+    )
+    return ex, nodes
+
+
+@pytest.mark.parametrize("confirm", [True, False])
+def test_a_route_the_estimate_does_not_realise_is_routed_again_before_stopping(confirm):
+    from cableroute.execution.records import EpisodeRecord
+
+    config = ExecutionConfig(closed_loop=True, retry_budget=2, confirm_route=confirm)
+    ex, nodes = _short_executor(config)
+    assert list(ex._state(nodes)) == [1] and not ex.plan([1]).steps  # the signs say routed
+    rec = ex.run(EpisodeRecord("t", "rule", "ground_truth", True, [1], ["A"]))
+    if not confirm:
+        assert rec.steps == []  # stops at once, as the signs say
+        return
+    assert len(rec.steps) == 2  # the budget: the plan had no step, +2
+    assert all(s.step["confirming"] == "the cable ends short of A" for s in rec.steps)
+    assert all(s.step["fixture"] == "A" and s.step["target_sign"] == 1 for s in rec.steps)
+    picks = {tuple(s.actions[0]["pick_xy"]) for s in rec.steps}
+    assert len(picks) == 2  # the second confirming step varies the first's failed action
+
+
+def test_a_step_counts_as_failed_by_what_the_robot_senses_not_by_the_truth():
+    from cableroute.execution.records import StepRecord
+
+    ex, nodes = _short_executor(ExecutionConfig(closed_loop=True))
+    step = ex.confirm_step(np.array([1]), nodes, [0])[0]
+    seen = StepRecord(step={}, grasps=[{"success": True}] * 2, observed_after=[1])
+    seen.failure_mode = None  # the truth (which the robot cannot see) says reached
+    assert ex._seen_failing(seen, step, nodes)  # its estimate ends short of A
+    long = np.column_stack([np.linspace(-0.38, 0.3, 50), np.zeros(50), np.full(50, 0.006)])
+    seen.failure_mode = "B"  # the truth says failed; the estimate realises A
+    assert not ex._seen_failing(seen, step, long)
+    seen.observed_after = [-1]
+    assert ex._seen_failing(seen, step, long)
+    seen.observed_after, seen.grasps = [1], [{"success": False}]
+    assert ex._seen_failing(seen, step, long)

@@ -45,6 +45,14 @@ def test_a_post_the_cable_ends_short_of_is_not_passed():
     cable = line((-0.3, 0.0), (-0.06, 0.0))  # ends 6 cm before the post's x
     v = judge_route(cable, [A], [1], R)
     assert not v.success and "ends short of A" in v.reason
+
+
+def test_a_margin_past_the_post_asks_the_cable_to_run_further_on():
+    # A is 3 cm off the cable: it must run on 1 cm + its 1.4 cm gap to the post's surface
+    cable = line((-0.3, 0.0), (0.03, 0.0))  # 3 cm past the post's closest point
+    assert judge_route(cable, [A], [1], R).success
+    short = judge_route(cable, [A], [1], R, past_margin=0.01)
+    assert not short.success and "ends short of A" in short.reason
     # the signs alone would call it passed: the post is left of the cable's last direction
     from cableroute.core.spatial import spatial_state
 

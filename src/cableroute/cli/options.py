@@ -1,7 +1,8 @@
 """The options every episode-running command shares, spelled once: ``route``, ``demo``, ``eval``.
 
-``--policy``, ``--seed``, ``--perception``, ``--loop``, ``--force-limit`` / ``--no-force-limit``,
-``--far-off-fallback``, ``--stretch-standoff`` and ``--weights`` mean the same in every command and have the same defaults: the configuration
+``--policy``, ``--seed``, ``--perception``, ``--loop``, ``--retry-budget``, ``--confirm-route``,
+``--force-limit``, ``--far-off-fallback``, ``--stretch-standoff`` and ``--weights`` mean the same
+in every command and have the same defaults: the configuration
 of the README's results (estimated state, closed loop, force-limited arms, the best shipped
 policy). ``eval`` also takes lists (``--policy heatmap,rule``) and ``both`` for the modes.
 """
@@ -22,6 +23,7 @@ DEFAULT_FORCE_LIMIT = True
 DEFAULT_FAR_OFF_FALLBACK = "none"
 DEFAULT_STRETCH_STANDOFF = ExecutionConfig.stretch_standoff
 DEFAULT_RETRY_BUDGET = ExecutionConfig.retry_budget
+DEFAULT_CONFIRM_ROUTE = ExecutionConfig.confirm_route
 
 
 def add_episode_options(p: argparse.ArgumentParser, *, many: bool = False) -> None:
@@ -65,6 +67,14 @@ def add_episode_options(p: argparse.ArgumentParser, *, many: bool = False) -> No
         metavar="N",
         help="closed loop: planned steps allowed beyond the initial plan's length "
         f"(default: {DEFAULT_RETRY_BUDGET})",
+    )
+    p.add_argument(
+        "--confirm-route",
+        action=argparse.BooleanOptionalAction,
+        default=DEFAULT_CONFIRM_ROUTE,
+        help="closed loop: before stopping as routed, check the estimated cable with the "
+        "judge's geometry and route again a post it ends short of (beyond the paper; "
+        "default: on)",
     )
     p.add_argument(
         "--force-limit",
@@ -181,6 +191,7 @@ def execution_config(args: argparse.Namespace, **extra: object) -> ExecutionConf
         far_off_fallback=fallback,
         stretch_standoff=float(getattr(args, "stretch_standoff", DEFAULT_STRETCH_STANDOFF)),
         retry_budget=int(getattr(args, "retry_budget", DEFAULT_RETRY_BUDGET)),
+        confirm_route=bool(getattr(args, "confirm_route", DEFAULT_CONFIRM_ROUTE)),
         **extra,
     )
 

@@ -222,7 +222,15 @@ def protocol_text(cfg: EvalConfig) -> str:
     loops = " and ".join(
         "open loop (the initial plan executed, stopping at the first failed step)"
         if lp == "open"
-        else f"closed loop (re-planned after every step, {ex.retry_budget} extra steps allowed)"
+        else (
+            f"closed loop (re-planned after every step, {ex.retry_budget} extra steps allowed"
+            + (
+                "; before stopping as routed, a fixture the estimated cable does not realise "
+                "by the judge's geometry is routed again)"
+                if ex.confirm_route
+                else ")"
+            )
+        )
         for lp in cfg.loops
     )
     alone = (

@@ -86,6 +86,12 @@ scenarios the heatmap routed 79 within 3, 94 within 6 and 104 within 10 (docs/de
 "The retry budget")."""
 
 
+CONFIRM_MARGIN = 0.0
+"""m: how much further past each post than the judge's :data:`~cableroute.execution.judge.
+PAST_POST` a robot's own estimate must run before it believes a route finished
+(``ExecutionConfig.confirm_margin``)."""
+
+
 @dataclass(frozen=True)
 class ExecutionConfig:
     """How an episode is run; recorded with every evaluation exactly as run.
@@ -96,6 +102,16 @@ class ExecutionConfig:
         retry_budget: closed loop only: planned steps allowed beyond the initial plan's length
             (:data:`RETRY_BUDGET`; each failed step re-planned from the observed state costs
             one).
+        confirm_route: closed loop only: before a trial stops because the estimated state
+            equals the goal, the robot applies the strict geometry of the judge
+            (:func:`~cableroute.execution.judge.judge_route`) to its *estimated* nodes; the
+            first fixture point in routing order it does not find realised (the cable ends
+            short of it, crosses a channel twice, is wrapped round a post) is routed again
+            (its step re-run, one step of the retry budget). Re-planning also varies the
+            actions of a step the robot saw fail this way (beyond the paper; docs/decisions.md,
+            "Confirming a route").
+        confirm_margin: m the estimate must run past each post beyond the judge's own
+            distance (:data:`CONFIRM_MARGIN`).
         limits: failure-mode-A thresholds.
         settle_time: time the cable is left to settle after both grippers let go, s.
         force_limit: force-limited arms (beyond the paper): a holding motion stops, yields
@@ -132,6 +148,8 @@ class ExecutionConfig:
 
     closed_loop: bool = False
     retry_budget: int = RETRY_BUDGET
+    confirm_route: bool = True
+    confirm_margin: float = CONFIRM_MARGIN
     limits: Limits = field(default_factory=Limits)
     settle_time: float = 0.5
     force_limit: bool = False
@@ -156,6 +174,10 @@ class ExecutionConfig:
         if not (math.isfinite(self.stretch_standoff) and self.stretch_standoff >= 0):
             raise CableRouteError(
                 f"stretch_standoff must be a finite distance >= 0 m, got {self.stretch_standoff}"
+            )
+        if not (math.isfinite(self.confirm_margin) and self.confirm_margin >= 0):
+            raise CableRouteError(
+                f"confirm_margin must be a finite distance >= 0 m, got {self.confirm_margin}"
             )
 
     @property
@@ -187,9 +209,10 @@ class ExecutionConfig:
         """Inverse of :meth:`to_dict` (unknown keys ignored; ``compliant`` of older records reads
         as ``force_limit``; their ``force_limit_fraction``/``compliance``, a fraction of the
         fixture-force limit that the arms no longer sense, is dropped; records without
-        ``stretch_standoff`` predate it: 0)."""
+        ``stretch_standoff`` or ``confirm_route`` predate them: 0 and off)."""
         d = dict(d)
         d.setdefault("stretch_standoff", 0.0)  # records from before the option had none
+        d.setdefault("confirm_route", False)
         if "compliant" in d:
             d.setdefault("force_limit", d.pop("compliant"))
         known = {f.name for f in fields(cls)}

@@ -128,6 +128,7 @@ class Executor:
         self._judge = judge
         self.reach = reach
         self._failed: dict[tuple[int, int, str], list[PrimitiveAction]] = {}
+        self._last_nodes: NDArray[np.float64] | None = None
         self._fallback: Policy | None = None
         self.on_step: Callable[[StepRecord], None] | None = None
         self.on_step_start: Callable[[Step, int], None] | None = None
@@ -322,13 +323,68 @@ class Executor:
         rec.failure_mode, why = classify_step(
             rec, far_off, self.config.limits, verdict.fixtures[step.fixture_index].reason
         )
-        if rec.failure_mode is not None:
+        self._last_nodes = after_obs.nodes
+        if self._seen_failing(rec, step, after_obs.nodes):
             for a in rec.actions:  # a re-planned step varies what failed (vary_action)
                 key = (step.fixture_index, step.target_sign, a["kind"])
                 self._failed.setdefault(key, []).append(PrimitiveAction.from_dict(a))
         rec.detail = rec.detail or why
         rec.wall_time = time.perf_counter() - t0
         return rec
+
+    # ------------------------------------------------------- the robot's own view
+    def own_verdict(self, nodes: NDArray[np.float64], wanted: Sequence[int]) -> Verdict:
+        """The judge's geometry applied to the *estimated* ``nodes`` (what the robot can
+        check itself), ``config.confirm_margin`` stricter past each post."""
+        return judge_route(
+            nodes,
+            self.fixture_points,
+            wanted,
+            self.cable_radius,
+            past_margin=self.config.confirm_margin,
+        )
+
+    def _seen_failing(self, rec: StepRecord, step: Step, nodes: NDArray[np.float64]) -> bool:
+        """Whether the robot, from what it senses, sees the step fail: a grasp that failed, a
+        fixture point not on its target side in the estimate, or (``confirm_route``) one the
+        estimate does not realise (:meth:`own_verdict`). Never the simulator's truth."""
+        i = step.fixture_index
+        if any(not g.get("success", True) for g in rec.grasps):
+            return True
+        if not rec.observed_after or rec.observed_after[i] != int(step.target_sign):
+            return True
+        if not self.config.confirm_route:
+            return False
+        wanted = list(rec.observed_after)
+        return not self.own_verdict(nodes, wanted).fixtures[i].ok
+
+    def confirm_step(
+        self, state: NDArray[np.int8], nodes: NDArray[np.float64], order: Sequence[int]
+    ) -> tuple[Step, str] | None:
+        """With ``config.confirm_route``: a step that routes again the first fixture point in
+        ``order`` that the estimated ``nodes`` do not realise for the goal
+        (:meth:`own_verdict`), and why; None when the estimate realises every point (or the
+        option is off)."""
+        if not self.config.confirm_route:
+            return None
+        own = self.own_verdict(nodes, [int(v) for v in self.goal])
+        for i in order:
+            found = own.fixtures[i]
+            if found.ok:
+                continue
+            point = self.fixture_points[i]
+            signs = tuple(int(v) for v in state)
+            step = Step(
+                index=0,
+                fixture=point.name,
+                fixture_index=int(i),
+                primitive="insert" if point.kind == "channel" else "cross",
+                target_sign=int(self.goal[i]),
+                state_before=signs,
+                state_after=signs,
+            )
+            return step, found.reason
+        return None
 
     # ---------------------------------------------------------------- episode
     def run(self, record: EpisodeRecord) -> EpisodeRecord:
@@ -421,8 +477,20 @@ class Executor:
                     return
             return
         budget = len(plan.steps) + self.config.retry_budget
-        while plan.steps and len(record.steps) < budget:
-            rec = self.run_step(plan.steps[0], record)
+        nodes = obs.nodes
+        while len(record.steps) < budget:
+            reason = ""
+            if plan.steps:
+                step = plan.steps[0]
+            else:  # the estimate says routed: check its geometry before stopping
+                found = self.confirm_step(state, nodes, plan.order)
+                if found is None:
+                    return
+                step, reason = found
+            rec = self.run_step(step, record)
+            if reason:
+                rec.step["confirming"] = reason
+            nodes = self._last_nodes
             self._append(record, rec)
             if rec.failure_mode == "A":
                 return  # over-stretching interrupts the trial: the cable or a fixture could break

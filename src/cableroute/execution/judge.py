@@ -213,6 +213,7 @@ def judge_route(
     points: Sequence[FixturePoint],
     wanted: Sequence[int],
     cable_radius: float,
+    past_margin: float = 0.0,
 ) -> Verdict:
     """The strict verdict on a cable (its centre line) for wanted fixture sides.
 
@@ -237,6 +238,8 @@ def judge_route(
         points: the K fixture points (positions, radii, heights).
         wanted: (K,) wanted signs.
         cable_radius: m.
+        past_margin: m the cable must run on past each post beyond :data:`PAST_POST` (0: the
+            judge; a robot checking its own estimate asks for more, for the estimate's error).
 
     Returns:
         The :class:`Verdict`.
@@ -275,7 +278,7 @@ def judge_route(
                 why = f"the cable crosses the gap of {p.fixture} {len(crossings)} times, not once"
             elif crossings[0] >= top:
                 why = f"the cable lies on top of {p.fixture}, not through it"
-        elif proj.length - proj.arc_length[i] < PAST_POST + min(
+        elif proj.length - proj.arc_length[i] < PAST_POST + past_margin + min(
             max(float(proj.distance[i]) - p.radius - cable_radius, 0.0), PAST_POST_GAP
         ):
             why = f"the cable ends short of {p.name}"
