@@ -40,3 +40,10 @@ def test_a_bad_retry_budget_is_a_usage_error(bad, capsys):
         _parse(["--retry-budget", bad])
     assert exit_info.value.code == 2
     assert "--retry-budget" in capsys.readouterr().err
+
+
+def test_min_confidence_reaches_the_config_and_is_checked():
+    assert options.execution_config(_parse(["--min-confidence", "0"])).min_confidence == 0.0
+    assert options.execution_config(_parse([])).min_confidence == ExecutionConfig.min_confidence
+    with pytest.raises(SystemExit):
+        _parse(["--min-confidence", "2"])

@@ -1,6 +1,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -12,6 +13,7 @@ from cableroute.evaluation.episode import run_episode
 from cableroute.execution.actions import give_tether
 from cableroute.execution.config import STRETCH_STANDOFF, ExecutionConfig
 from cableroute.execution.executor import Executor
+from cableroute.execution.records import EpisodeRecord
 from cableroute.primitives.rule import RulePolicy
 from cableroute.scenario.model import FixtureSpec
 from cableroute.sim import CableWorld, make_robots
@@ -240,7 +242,11 @@ def test_execution_config_round_trips_and_reads_older_spellings():
     # (a quantity no arm senses) is dropped
     old = {"compliant": True, "compliance": 0.5, "force_limit_fraction": 0.7, "retry_budget": 2}
     assert ExecutionConfig.from_dict(old) == ExecutionConfig(
-        force_limit=True, retry_budget=2, stretch_standoff=0.0, confirm_route=False
+        force_limit=True,
+        retry_budget=2,
+        stretch_standoff=0.0,
+        confirm_route=False,
+        min_confidence=0.0,
     )
 
 
@@ -270,16 +276,37 @@ class _MissingRobot:
         pass
 
 
+class _GraspingRobot(_MissingRobot):
+    """A robot whose grasps always hold."""
+
+    def pick(self, x, y, yaw, lift=None, height=None):
+        from cableroute.core.interfaces import GraspResult
+
+        self.holding = True
+        self.position = np.array([x, y, 0.006])
+        return GraspResult(True, "")
+
+    def release(self):
+        self.holding = False
+
+
 class _StaticSource:
+    """The same nodes every time, at ``confidences`` in turn (the last one repeats)."""
+
     name = "static"
 
-    def __init__(self, nodes):
+    def __init__(self, nodes, confidences=(1.0,)):
         self.nodes = nodes
+        self.confidences = list(confidences)
 
     def observe(self):
         from cableroute.core.interfaces import Observation
 
-        return Observation(self.nodes)
+        c = self.confidences.pop(0) if len(self.confidences) > 1 else self.confidences[0]
+        info = {"message": f"conf {c}"}
+        if getattr(self, "in_view", None) is not None:
+            info["in_view"] = list(self.in_view)
+        return Observation(self.nodes, confidence=c, info=info)
 
 
 def _missing_executor(policy, config):
@@ -401,6 +428,7 @@ def _first_input(ex, nodes):
         {"retry_budget": 2.5},
         {"stretch_standoff": float("nan")},
         {"confirm_margin": -0.01},
+        {"min_confidence": 1.5},
     ],
 )
 def test_execution_config_refuses_a_bad_budget_or_distance(bad):
@@ -457,3 +485,58 @@ def test_a_step_counts_as_failed_by_what_the_robot_senses_not_by_the_truth():
     assert ex._seen_failing(seen, step, long)
     seen.observed_after, seen.grasps = [1], [{"success": False}]
     assert ex._seen_failing(seen, step, long)
+
+
+def _lost_executor(robot, confidences, config):
+    sc = straight_scenario(FixtureSpec("A", "single", (0.0, 0.04), (-1,)))
+    nodes = np.column_stack([np.linspace(-0.38, 0.4, 50), np.zeros(50), np.full(50, 0.006)])
+    ex = Executor(
+        (robot("r0"), robot("r1")),
+        _StaticSource(nodes, confidences),
+        sc.fixture_points(),
+        RulePolicy(),
+        config,
+        cable_radius=0.006,
+    )
+    return ex, EpisodeRecord("t", "rule", "estimated", True, [-1], ["A"])
+
+
+def test_the_robot_does_not_act_on_an_estimate_that_lost_the_cable():
+    config = ExecutionConfig(closed_loop=True, retry_budget=3)
+    ex, rec = _lost_executor(_MissingRobot, [0.05], config)
+    rec = ex.run(rec)
+    assert len(rec.steps) == 1 and rec.steps[0].actions == []  # nothing grasped blind
+    assert rec.steps[0].lost and rec.failure_mode == "D" and not rec.success
+    assert "lost the cable before the step (confidence 0.05: conf 0.05)" in rec.failure_detail
+    # min_confidence=0 acts on it, as before the option
+    ex, rec = _lost_executor(_MissingRobot, [0.05], replace(config, min_confidence=0.0))
+    rec = ex.run(rec)
+    assert len(rec.steps) == 4 and all(s.actions for s in rec.steps)
+    assert not any(s.lost for s in rec.steps)
+
+
+def test_a_step_stops_after_a_stretch_that_leaves_the_estimate_lost():
+    # initial observation, before the step, after the stretch (lost), after the step, ...
+    config = ExecutionConfig(closed_loop=True, retry_budget=0)
+    ex, rec = _lost_executor(_GraspingRobot, [1.0, 1.0, 0.05, 1.0], config)
+    rec = ex.run(rec)
+    step = rec.steps[0]
+    assert [a["kind"] for a in step.actions] == ["stretch"]  # no cross on a lost estimate
+    assert step.lost and step.failure_mode == "D"
+    assert "after the stretch" in step.detail
+
+
+def test_a_pick_on_a_node_guessed_beyond_the_image_border_moves_into_view():
+    ex, nodes, _ = _missing_executor(RulePolicy(), ExecutionConfig())
+    inp = _first_input(ex, nodes)
+    action = RulePolicy().act(inp, "cross")
+    in_view = [True] * 50
+    for j in range(action.pick_node - 3, 50):
+        in_view[j] = False  # the camera sees the cable only up to 3 nodes before the pick
+    ex.source.in_view = in_view
+    moved = ex.pick_in_view(action, inp, ex.source.observe())
+    assert moved.pick_node < action.pick_node - 3 + 1 and in_view[moved.pick_node]
+    assert moved.info["in_view"] == {"requested_node": action.pick_node}
+    assert moved.pick_xy == (nodes[moved.pick_node, 0], nodes[moved.pick_node, 1])
+    ex.source.in_view = [True] * 50
+    assert ex.pick_in_view(action, inp, ex.source.observe()) is action  # seen: unchanged

@@ -1,7 +1,7 @@
 """The options every episode-running command shares, spelled once: ``route``, ``demo``, ``eval``.
 
 ``--policy``, ``--seed``, ``--perception``, ``--loop``, ``--retry-budget``, ``--confirm-route``,
-``--force-limit``, ``--far-off-fallback``, ``--stretch-standoff`` and ``--weights`` mean the same
+``--min-confidence``, ``--force-limit``, ``--far-off-fallback``, ``--stretch-standoff`` and ``--weights`` mean the same
 in every command and have the same defaults: the configuration
 of the README's results (estimated state, closed loop, force-limited arms, the best shipped
 policy). ``eval`` also takes lists (``--policy heatmap,rule``) and ``both`` for the modes.
@@ -24,6 +24,7 @@ DEFAULT_FAR_OFF_FALLBACK = "none"
 DEFAULT_STRETCH_STANDOFF = ExecutionConfig.stretch_standoff
 DEFAULT_RETRY_BUDGET = ExecutionConfig.retry_budget
 DEFAULT_CONFIRM_ROUTE = ExecutionConfig.confirm_route
+DEFAULT_MIN_CONFIDENCE = ExecutionConfig.min_confidence
 
 
 def add_episode_options(p: argparse.ArgumentParser, *, many: bool = False) -> None:
@@ -75,6 +76,14 @@ def add_episode_options(p: argparse.ArgumentParser, *, many: bool = False) -> No
         help="closed loop: before stopping as routed, check the estimated cable with the "
         "judge's geometry and route again a post it ends short of (beyond the paper; "
         "default: on)",
+    )
+    p.add_argument(
+        "--min-confidence",
+        type=argtypes.real(0.0, 1.0),
+        default=DEFAULT_MIN_CONFIDENCE,
+        metavar="C",
+        help="the robot does not act on a state estimate less confident than this: the "
+        f"trial ends flagged (mode D) instead; 0 acts on any (default: {DEFAULT_MIN_CONFIDENCE:g})",
     )
     p.add_argument(
         "--force-limit",
@@ -192,6 +201,7 @@ def execution_config(args: argparse.Namespace, **extra: object) -> ExecutionConf
         stretch_standoff=float(getattr(args, "stretch_standoff", DEFAULT_STRETCH_STANDOFF)),
         retry_budget=int(getattr(args, "retry_budget", DEFAULT_RETRY_BUDGET)),
         confirm_route=bool(getattr(args, "confirm_route", DEFAULT_CONFIRM_ROUTE)),
+        min_confidence=float(getattr(args, "min_confidence", DEFAULT_MIN_CONFIDENCE)),
         **extra,
     )
 

@@ -115,6 +115,11 @@ class Plan:
         return "\n".join(s.describe() for s in self.steps)
 
 
+def primitive_for(point: FixturePoint) -> Literal["insert", "cross"]:
+    """The primitive that flips a fixture point's sign: insert into a channel, cross a post."""
+    return "insert" if point.kind == "channel" else "cross"
+
+
 def _as_signs(values: SpatialState | ArrayLike, k: int, what: str) -> NDArray[np.int8]:
     if isinstance(values, SpatialState):
         arr = np.asarray(values.signs)
@@ -478,7 +483,7 @@ def plan_route(
                 index=n,
                 fixture=pts[i].name,
                 fixture_index=i,
-                primitive="insert" if pts[i].kind == "channel" else "cross",
+                primitive=primitive_for(pts[i]),
                 target_sign=int(g[i]),
                 state_before=before,
                 state_after=tuple(state),

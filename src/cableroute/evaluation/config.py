@@ -268,6 +268,11 @@ def protocol_text(cfg: EvalConfig) -> str:
             "policy's action"
             if ex.far_off_fallback
             else ""
+        )
+        + (
+            f"; no action on a state estimate less confident than {ex.min_confidence:g}"
+            if ex.min_confidence
+            else ""
         ),
         f"{trials} per configuration, the same seeds for every policy",
     ]

@@ -151,7 +151,7 @@ def results_summary(folders: Sequence[str | Path]) -> Table:
         0,
         "Successes / trials [95 % Wilson interval], then the failed trials' modes: A "
         "over-stretching, B slack or not routed, C far-off prediction or missed grasp, D wrongly "
-        "estimated state; other: the episode stopped on an error. Closed (+N steps): "
+        "estimated state or a lost cable; other: the episode stopped on an error. Closed (+N steps): "
         "re-planned after every step, with N steps allowed beyond the initial plan. Episodes/min: all "
         "policies' trials of the suite over its wall time. " + _provenance(infos),
     )

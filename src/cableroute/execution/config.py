@@ -92,6 +92,12 @@ PAST_POST` a robot's own estimate must run before it believes a route finished
 (``ExecutionConfig.confirm_margin``)."""
 
 
+MIN_CONFIDENCE = 0.3
+"""An estimate below this confidence has lost the cable (the tracker reports 0.05 when it
+keeps stale nodes, 0 with nothing to see; a tracked cable reads 0.5-0.85): the robot does not
+act on it (``ExecutionConfig.min_confidence``)."""
+
+
 @dataclass(frozen=True)
 class ExecutionConfig:
     """How an episode is run; recorded with every evaluation exactly as run.
@@ -112,6 +118,11 @@ class ExecutionConfig:
             "Confirming a route").
         confirm_margin: m the estimate must run past each post beyond the judge's own
             distance (:data:`CONFIRM_MARGIN`).
+        min_confidence: the robot does not act on an observation less confident than this
+            (:data:`MIN_CONFIDENCE`): a step whose stretch leaves the estimate lost stops
+            before its cross or insert, and a trial whose estimate is lost before a step ends
+            there (failure mode D), rather than grasp where the cable was. 0: act on any
+            estimate, as before.
         limits: failure-mode-A thresholds.
         settle_time: time the cable is left to settle after both grippers let go, s.
         force_limit: force-limited arms (beyond the paper): a holding motion stops, yields
@@ -150,6 +161,7 @@ class ExecutionConfig:
     retry_budget: int = RETRY_BUDGET
     confirm_route: bool = True
     confirm_margin: float = CONFIRM_MARGIN
+    min_confidence: float = MIN_CONFIDENCE
     limits: Limits = field(default_factory=Limits)
     settle_time: float = 0.5
     force_limit: bool = False
@@ -175,6 +187,8 @@ class ExecutionConfig:
             raise CableRouteError(
                 f"stretch_standoff must be a finite distance >= 0 m, got {self.stretch_standoff}"
             )
+        if not (math.isfinite(self.min_confidence) and 0 <= self.min_confidence <= 1):
+            raise CableRouteError(f"min_confidence must be in [0, 1], got {self.min_confidence}")
         if not (math.isfinite(self.confirm_margin) and self.confirm_margin >= 0):
             raise CableRouteError(
                 f"confirm_margin must be a finite distance >= 0 m, got {self.confirm_margin}"
@@ -209,10 +223,12 @@ class ExecutionConfig:
         """Inverse of :meth:`to_dict` (unknown keys ignored; ``compliant`` of older records reads
         as ``force_limit``; their ``force_limit_fraction``/``compliance``, a fraction of the
         fixture-force limit that the arms no longer sense, is dropped; records without
-        ``stretch_standoff`` or ``confirm_route`` predate them: 0 and off)."""
+        ``stretch_standoff``, ``confirm_route`` or ``min_confidence`` predate them: 0, off
+        and 0)."""
         d = dict(d)
         d.setdefault("stretch_standoff", 0.0)  # records from before the option had none
         d.setdefault("confirm_route", False)
+        d.setdefault("min_confidence", 0.0)
         if "compliant" in d:
             d.setdefault("force_limit", d.pop("compliant"))
         known = {f.name for f in fields(cls)}

@@ -10,7 +10,9 @@ it, and classifies what went wrong with the paper's failure modes:
   over-stretched (or it also flipped another fixture: the planned intermediate state was missed);
 - **C** far-off prediction: the policy flagged its own prediction (and no fallback policy
   acted, ``ExecutionConfig.far_off_fallback``), or a pick found no cable;
-- **D** wrongly estimated cable state: the estimated spatial state differs from the truth.
+- **D** wrongly estimated cable state: the estimated spatial state differs from the truth, or
+  the estimate lost the cable and the robot stopped rather than act on it
+  (``ExecutionConfig.min_confidence``).
 
 Open loop (the paper's protocol, default) executes the initial plan and stops at the first
 failed step; closed loop re-plans from the observed state after every step, within a retry budget.
@@ -35,7 +37,7 @@ from cableroute.core.interfaces import (
     Robot,
     StateSource,
 )
-from cableroute.core.planning import CableReach, Plan, Step, plan_route
+from cableroute.core.planning import CableReach, Plan, Step, plan_route, primitive_for
 from cableroute.core.spatial import spatial_state
 from cableroute.core.types import FixturePoint, PrimitiveKind
 from cableroute.execution.actions import execute_action, give_tether, release_all
@@ -50,7 +52,10 @@ from cableroute.execution.judge import (
 from cableroute.execution.records import EpisodeRecord, StepRecord, decisive_failure
 from cableroute.primitives.base import (
     channel_posts,
+    clear_pick_node,
     nearest_node,
+    pick_span,
+    pick_yaw_at,
     repeats,
     setback_within,
     step_primitives,
@@ -221,6 +226,32 @@ class Executor:
         }
         return replace(action, place_xy=(float(new[0]), float(new[1])), info=info)
 
+    def pick_in_view(
+        self, action: PrimitiveAction, inp: PrimitiveInput, obs: Observation
+    ) -> PrimitiveAction:
+        """The action with its pick moved to the nearest node the camera sees, when it would
+        grasp a node the estimate only guessed beyond the image border (the observation's
+        ``info["in_view"]``); unchanged when the node is seen or none in the primitive's span
+        is. ``info["in_view"]`` keeps the node the policy chose."""
+        seen = obs.info.get("in_view") if obs.info else None
+        if seen is None or len(seen) != len(inp.nodes) or seen[action.pick_node]:
+            return action
+        lo, hi = pick_span(inp, action.kind)
+        span = np.arange(lo, max(lo, hi) + 1)
+        visible = span[np.asarray(seen, dtype=bool)[span]]
+        if visible.size == 0:
+            return action
+        j = int(visible[np.argmin(np.abs(visible - action.pick_node))])
+        j = clear_pick_node(inp, j, int(visible.min()), int(visible.max()))
+        info = {**action.info, "in_view": {"requested_node": int(action.pick_node)}}
+        return replace(
+            action,
+            pick_xy=(float(inp.nodes[j, 0]), float(inp.nodes[j, 1])),
+            pick_yaw=pick_yaw_at(inp.nodes, j),
+            pick_node=j,
+            info=info,
+        )
+
     def fall_back(
         self, action: PrimitiveAction, inp: PrimitiveInput, kind: PrimitiveKind
     ) -> PrimitiveAction:
@@ -256,7 +287,8 @@ class Executor:
         rec.state_before = [int(v) for v in self._state(self._truth_obs(obs).nodes)]
         holder_xy = None
         far_off = False
-        for kind in step_primitives(step):
+        lost = self._lost_why(obs, "before the step")
+        for kind in [] if lost else step_primitives(step):
             inp = PrimitiveInput(
                 nodes=obs.nodes,
                 fixtures=self.fixtures,
@@ -276,6 +308,7 @@ class Executor:
             failed = self._failed.setdefault((step.fixture_index, step.target_sign, kind), [])
             if failed and repeats(action, failed):
                 action = vary_action(action, inp, len(failed))
+            action = self.pick_in_view(action, inp, obs)
             rec.actions.append(action.to_dict())
             far_off = far_off or action.far_off
             done = execute_action(
@@ -299,6 +332,9 @@ class Executor:
                 holder_xy = action.place_xy
             if kind == "stretch":
                 obs = self.source.observe()  # the cable moved: the next primitive sees it
+                lost = self._lost_why(obs, "after the stretch")
+                if lost:
+                    break
         self._release_all()
         after_obs = self.source.observe()
         truth = self._truth_obs(after_obs)
@@ -321,8 +357,9 @@ class Executor:
         if reading is not None:
             rec.monitor = reading
         rec.failure_mode, why = classify_step(
-            rec, far_off, self.config.limits, verdict.fixtures[step.fixture_index].reason
+            rec, far_off, self.config.limits, verdict.fixtures[step.fixture_index].reason, lost
         )
+        rec.lost = bool(lost)
         self._last_nodes = after_obs.nodes
         if self._seen_failing(rec, step, after_obs.nodes):
             for a in rec.actions:  # a re-planned step varies what failed (vary_action)
@@ -333,6 +370,18 @@ class Executor:
         return rec
 
     # ------------------------------------------------------- the robot's own view
+    def _lost_why(self, obs: Observation, when: str) -> str:
+        """Why the robot will not act on ``obs`` (its confidence is below
+        ``config.min_confidence``), or ``""``."""
+        if obs.confidence >= self.config.min_confidence:
+            return ""
+        message = str(obs.info.get("message", "")) if obs.info else ""
+        return (
+            f"the estimate lost the cable {when} (confidence {obs.confidence:.2f}"
+            + (f": {message}" if message else "")
+            + "); the robot does not act on it"
+        )
+
     def own_verdict(self, nodes: NDArray[np.float64], wanted: Sequence[int]) -> Verdict:
         """The judge's geometry applied to the *estimated* ``nodes`` (what the robot can
         check itself), ``config.confirm_margin`` stricter past each post."""
@@ -378,7 +427,7 @@ class Executor:
                 index=0,
                 fixture=point.name,
                 fixture_index=int(i),
-                primitive="insert" if point.kind == "channel" else "cross",
+                primitive=primitive_for(point),
                 target_sign=int(self.goal[i]),
                 state_before=signs,
                 state_after=signs,
@@ -494,6 +543,8 @@ class Executor:
             self._append(record, rec)
             if rec.failure_mode == "A":
                 return  # over-stretching interrupts the trial: the cable or a fixture could break
+            if rec.lost and not rec.actions:
+                return  # lost before the step, with the arms clear: nothing to act on
             state = np.array(rec.observed_after, dtype=np.int8)
             plan = self.plan(state)
             record.replans += 1

@@ -47,17 +47,20 @@ def overstretched(monitor: Mapping[str, Any], limits: Limits) -> str:
 
 
 def classify_step(
-    rec: StepRecord, far_off: bool, limits: Limits, why_not: str = ""
+    rec: StepRecord, far_off: bool, limits: Limits, why_not: str = "", lost: str = ""
 ) -> tuple[str | None, str]:
     """Failure mode of one executed step (None: it reached its target) and why.
 
-    Order: over-stretching (A) first, then a wrong state estimate (D), a step that also flipped
-    another fixture (B), success, a far-off prediction or failed grasp (C), slack (B).
-    ``why_not``: the judge's reason the target was not reached (reported with mode B).
+    Order: over-stretching (A) first, then a lost or wrong state estimate (D), a step that also
+    flipped another fixture (B), success, a far-off prediction or failed grasp (C), slack (B).
+    ``why_not``: the judge's reason the target was not reached (reported with mode B);
+    ``lost``: why the robot stopped acting on a lost estimate during the step ("": it did not).
     """
     why = overstretched(rec.monitor, limits)
     if why:
         return "A", why
+    if lost:
+        return "D", lost
     if rec.observed_after != rec.state_after:
         return "D", "estimated spatial state differs from the ground truth"
     if rec.reached and rec.disturbed:

@@ -16,7 +16,9 @@ RECORD_FORMAT_VERSION = 2
 @dataclass
 class StepRecord:
     """What happened in one planned step (stretch + cross/insert); ``number`` counts from 1
-    over the episode (closed loop re-plans, so ``step["index"]`` restarts at 0)."""
+    over the episode (closed loop re-plans, so ``step["index"]`` restarts at 0). ``lost``:
+    the robot stopped the step because its estimate had lost the cable (no actions: it was
+    lost before the step; see ``ExecutionConfig.min_confidence``)."""
 
     step: dict[str, Any]
     number: int = 0
@@ -32,6 +34,7 @@ class StepRecord:
     verdict: dict[str, Any] = field(default_factory=dict)
     failure_mode: str | None = None
     detail: str = ""
+    lost: bool = False
     wall_time: float = 0.0
 
 

@@ -23,6 +23,7 @@ from cableroute.core.errors import PerceptionError
 from cableroute.core.interfaces import MaskPredictor
 from cableroute.perception.pointcloud import depth_to_points, table_points_filter, voxel_downsample
 from cableroute.perception.tracker import CableTracker
+from cableroute.perception.view import CameraView
 
 MIN_MASK_PIXELS = 30
 """Fewer cable pixels than this: nothing to estimate from (low-confidence result)."""
@@ -52,8 +53,12 @@ class Estimate:
         mask_pixels: cable pixels the segmenter found.
         n_points: points in the cable point cloud after down-sampling.
         message: one line on what happened.
-        length_coverage: length of this frame's chain over the known cable length (NaN
-            when no chain was made); the tracker refuses chains outside its length band.
+        length_coverage: length of this frame's chain that lies in the camera's view over the
+            known cable length (NaN when no chain was made); the tracker refuses chains outside
+            its length band unless they run out of the image.
+        unseen_nodes: nodes outside the camera's view: the cable runs out of the image and
+            these positions are a straight guess beyond its border.
+        in_view: (N,) which nodes lie in the camera's view (None when no chain was made).
     """
 
     nodes: NDArray[np.float64]
@@ -65,6 +70,13 @@ class Estimate:
     n_points: int
     message: str
     length_coverage: float = float("nan")
+    unseen_nodes: int = 0
+    in_view: NDArray[np.bool_] | None = None
+
+    @property
+    def out_of_view(self) -> bool:
+        """Part of the cable lies outside the camera's view."""
+        return self.unseen_nodes > 0
 
 
 class CableStateEstimator:
@@ -146,10 +158,14 @@ class CableStateEstimator:
         that keeps the tracker's previous state; malformed inputs raise ``PerceptionError``.
         """
         pts, pixels = self.points_from_frame(frame)
-        result = self.tracker.update(pts, anchors=anchors)
+        view = CameraView(frame)
+        result = self.tracker.update(pts, anchors=anchors, view=view)
         nodes = result.nodes
         signs = None
-        if self.fixtures is not None and np.all(np.isfinite(nodes)):
+        in_view = None
+        if np.all(np.isfinite(nodes)):
+            in_view = view.contains(nodes)
+        if self.fixtures is not None and in_view is not None:
             from cableroute.core.spatial import spatial_state
 
             signs = spatial_state(nodes, self.fixtures, cable_radius=self.cable_radius).signs
@@ -165,7 +181,9 @@ class CableStateEstimator:
             mask_pixels=pixels,
             n_points=int(len(pts)),
             message=message,
-            length_coverage=float(result.length) / self.cable_length,
+            length_coverage=float(result.visible_length) / self.cable_length,
+            unseen_nodes=0 if in_view is None else int(np.count_nonzero(~in_view)),
+            in_view=in_view,
         )
 
 
@@ -227,6 +245,8 @@ class CameraStateSource:
             "n_points": est.n_points,
             "message": est.message,
             "length_coverage": est.length_coverage,
+            "unseen_nodes": est.unseen_nodes,
+            "in_view": None if est.in_view is None else [bool(v) for v in est.in_view],
             "segmenter": self.estimator.segmenter_name,
         }
         return Observation(nodes=est.nodes, confidence=est.confidence, info=info)

@@ -13,7 +13,11 @@ The chain of nodes is built in five steps:
    ``max_bridge_angle_deg`` of the strand's outward direction. An MST adds the shortest bridges
    and never a loop; the end/direction test keeps a gap from being bridged sideways to a
    parallel strand of the same cable. Bridges never merge into a coarse node (step 3), so each
-   bridged gap is an edge of the Reeb graph whose length the path search pays for.
+   bridged gap is an edge of the Reeb graph whose length the path search pays for. Given the
+   camera's :class:`~cableroute.perception.view.View`, a gap that something above the table
+   hides along its whole length (a robot arm holding the cable) is bridged up to
+   ``max_hidden_gap`` and may bend out of line, and a fixed end hidden the same way gets a
+   cluster of its own, joined to the nearest cluster that a hidden segment reaches.
 3. **Reeb graph.** The Morse function is the geodesic distance from the fixed end along that
    graph (Dijkstra from the cluster nearest the known fixed end). Its level sets, sliced every
    ``voxel`` metres (0.05 m, as in the paper), are split into connected components; each
@@ -22,18 +26,23 @@ The chain of nodes is built in five steps:
    space keeps two nearby strands of the cable (a U turn, an S) apart, which a plain 5 cm voxel
    grid would merge. For a cable that does not touch itself the Reeb graph is a path; outlier
    blobs that survived step 1 and were bridged in step 2 appear as short side branches.
-4. **One smooth path.** A beam search over simple paths of the coarse graph, starting at the
+4. **One smooth path.** A beam search over paths of the coarse graph, starting at the
    coarse node of the fixed end, maximises the cable length covered (points of the visited
    nodes divided by the points per metre) minus ``w_gap`` times the length of each bridged gap
    it crosses minus ``w_angle * voxel * (theta / pi) ** 2`` per turn of ``theta`` rad. Side
    branches cover little and cost a turn and a jump, so they are left out; where the cable
-   touches itself the angle term prefers going straight on. A search over paths was chosen over
-   an MST plus longest path because it scores turns and gaps directly and also handles loops
-   (a blob touching two strands); the Reeb graph has only tens of nodes, so a beam of 32 paths
+   touches itself the angle term prefers going straight on. A path visits each coarse node
+   once, except a junction, which it may pass twice: a cable that crosses itself passes its
+   crossing on the way into the loop and again on the way out. Where the strand on top is
+   lifted clear of the one below, the graph has a dead end just before the crossing; a dead
+   end may jump, at a gap's cost, to a coarse node within ``max_gap`` ahead of it. A search
+   over paths was chosen over an MST plus longest path because it scores turns and gaps
+   directly and handles loops; the Reeb graph has only tens of nodes, so a beam of 32 paths
    is cheap and, with the gain concentrated on the cable, in practice finds the best path.
 5. **Refinement (the fine resolution).** The fine clusters of the chosen coarse nodes are
    ordered by their arc-length position on the coarse path (projected on the path segments
-   next to their own coarse node), and a local-linear kernel regression of position on arc length
+   next to their own coarse node; a node passed twice gives each cluster to the nearer pass,
+   or to both at the crossing itself), and a local-linear kernel regression of position on arc length
    (bandwidth ``smoothing``) gives a smooth centre line without end bias. The fixed end is put
    first, and the line is resampled to ``n_nodes`` equally spaced nodes.
 """
@@ -51,6 +60,10 @@ from scipy.spatial import cKDTree
 from cableroute.core.errors import PerceptionError
 from cableroute.core.geometry import polyline_lengths, resample_polyline
 from cableroute.perception.pointcloud import distances_to_chain, voxel_labels
+from cableroute.perception.view import View, segment_hidden
+
+HIDDEN_FRACTION = 0.8
+"""A gap longer than ``max_gap`` is bridged only where the view hides this much of it."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -168,10 +181,13 @@ def _bridge_components(
     max_gap: float,
     end_radius: float,
     max_bridge_angle: float,
+    view: View | None = None,
+    max_hidden_gap: float = 0.0,
 ) -> tuple[NDArray[np.intp], int]:
-    """Bridge occlusion gaps: join components by their shortest end-to-end links (<= max_gap)
-    that leave each end within ``max_bridge_angle`` of its outward direction, as an MST over
-    components (so bridging never adds a loop and never links the middle of a strand)."""
+    """Bridge occlusion gaps: join components by their shortest end-to-end links (<= max_gap,
+    or <= max_hidden_gap where ``view`` shows something in front of the whole link) that leave
+    each end within ``max_bridge_angle`` of its outward direction, as an MST over components
+    (so bridging never adds a loop and never links the middle of a strand)."""
     n = centres.shape[0]
     lengths = np.linalg.norm(centres[edges[:, 0]] - centres[edges[:, 1]], axis=1)
     graph = coo_matrix((np.maximum(lengths, 1e-9), (edges[:, 0], edges[:, 1])), shape=(n, n))
@@ -184,13 +200,21 @@ def _bridge_components(
     ends = np.flatnonzero(is_end)
     if len(ends) < 2:
         return edges, 0
-    cand = cKDTree(centres[ends]).query_pairs(max_gap, output_type="ndarray").reshape(-1, 2)
+    reach = max(max_gap, max_hidden_gap) if view is not None else max_gap
+    cand = cKDTree(centres[ends]).query_pairs(reach, output_type="ndarray").reshape(-1, 2)
     cand = ends[cand]
     cand = cand[comp[cand[:, 0]] != comp[cand[:, 1]]]
     if len(cand) == 0:
         return edges, 0
     vec = centres[cand[:, 1]] - centres[cand[:, 0]]
     dist = np.linalg.norm(vec, axis=1)
+    # a gap the view shows hidden (behind an arm) may be longer and bend out of line
+    hidden = np.zeros(len(cand), dtype=bool)
+    if view is not None:
+        hidden = np.array(
+            [segment_hidden(view, centres[a], centres[b]) >= HIDDEN_FRACTION for a, b in cand],
+            dtype=bool,
+        )
     unit = vec / np.maximum(dist, 1e-12)[:, None]
     cos_max = np.cos(max_bridge_angle)
     # a zero outward direction (isolated cluster) accepts any bridge
@@ -200,7 +224,8 @@ def _bridge_components(
     ok_b = (np.einsum("kd,kd->k", -unit, outward[cand[:, 1]]) >= cos_max) | ~np.any(
         outward[cand[:, 1]], axis=1
     )
-    cand, dist = cand[ok_a & ok_b], dist[ok_a & ok_b]
+    ok = hidden | ((dist <= max_gap) & ok_a & ok_b)
+    cand, dist = cand[ok], dist[ok]
     if len(cand) == 0:
         return edges, 0
     # shortest candidate per pair of components
@@ -213,6 +238,64 @@ def _bridge_components(
     chosen = _union_find_mst(n_comp, np.stack([ca[best], cb[best]], axis=1), dist[best])
     bridges = cand[best[chosen]]
     return np.concatenate([edges, bridges], axis=0), len(bridges)
+
+
+def _add_crossing_jumps(
+    centroids: NDArray[np.float64],
+    adjacency: list[list[int]],
+    gaps: dict[tuple[int, int], float],
+    first: int,
+    max_gap: float,
+    max_angle: float,
+) -> None:
+    """Let a strand that stops short of another strand jump onto it (in place).
+
+    Where the cable crosses over itself, the strand on top may be lifted clear of the one
+    below or hide part of it, so the coarse graph has a dead end (a node with one neighbour)
+    just before the crossing and the cable goes on from the middle of the other strand, which
+    end-to-end bridging never links. Each dead end (not the fixed end's node) gets a jump edge
+    to every coarse node within ``max_gap`` that lies within ``max_angle`` of its outward
+    direction; the path search pays for a jump as for a bridged gap, so a jump is taken only
+    where it leads on to cable that the path would otherwise leave out.
+    """
+    leaves = [i for i, nb in enumerate(adjacency) if len(nb) == 1 and i != first]
+    if not leaves:
+        return
+    tree = cKDTree(centroids)
+    cos_max = np.cos(max_angle)
+    for leaf in leaves:
+        out = centroids[leaf] - centroids[adjacency[leaf][0]]
+        norm = float(np.linalg.norm(out))
+        if norm < 1e-9:
+            continue
+        out /= norm
+        for j in tree.query_ball_point(centroids[leaf], max_gap):
+            if j == leaf or j in adjacency[leaf]:
+                continue
+            vec = centroids[j] - centroids[leaf]
+            dist = float(np.linalg.norm(vec))
+            if dist < 1e-9 or vec @ out < cos_max * dist:
+                continue
+            adjacency[leaf].append(int(j))
+            adjacency[j].append(leaf)
+            key = (min(leaf, int(j)), max(leaf, int(j)))
+            gaps[key] = max(gaps.get(key, 0.0), dist)
+
+
+def _hidden_link(
+    centres: NDArray[np.float64], start: int, view: View, max_gap: float
+) -> int | None:
+    """The cluster nearest to ``centres[start]`` (within ``max_gap``) that a hidden segment
+    joins to it: where the cable comes out from under whatever hides the fixed end."""
+    dist = np.linalg.norm(centres - centres[start], axis=1)
+    for k in np.argsort(dist):
+        if k == start:
+            continue
+        if dist[k] > max_gap:
+            return None
+        if segment_hidden(view, centres[start], centres[k]) >= HIDDEN_FRACTION:
+            return int(k)
+    return None
 
 
 def _beam_path(
@@ -228,7 +311,13 @@ def _beam_path(
     w_angle: float,
     beam: int,
 ) -> list[int]:
-    """Best simple path from ``start`` (see the module docstring for the score)."""
+    """Best path from ``start`` (see the module docstring for the score).
+
+    A path visits each coarse node once, except a junction (three or more neighbours), which
+    it may pass twice: a cable that crosses itself goes through the crossing's node on the way
+    into its loop and again on the way out. A second pass adds no gain, and it may not go
+    straight back where it came from.
+    """
 
     def turn_cost(
         a: NDArray[np.float64] | None, b: NDArray[np.float64], c: NDArray[np.float64]
@@ -242,21 +331,24 @@ def _beam_path(
         theta = float(np.arccos(np.clip(u @ v / (nu * nv), -1.0, 1.0)))
         return w_angle * spacing * (theta / np.pi) ** 2
 
+    junction = [len(nb) >= 3 for nb in adjacency]
     states: list[tuple[float, list[int]]] = [(float(gain[start]), [start])]
     best_score, best_path = states[0]
     while states:
         grown: list[tuple[float, list[int]]] = []
         for score, path in states:
-            visited = set(path)
             last = path[-1]
             before = centroids[path[-2]] if len(path) > 1 else prev_point
             for nxt in adjacency[last]:
-                if nxt in visited:
+                times = path.count(nxt)
+                if times and not (times == 1 and junction[nxt]):
+                    continue
+                if len(path) > 1 and nxt == path[-2]:
                     continue
                 gap = gaps.get((min(last, nxt), max(last, nxt)), 0.0)
                 s = (
                     score
-                    + gain[nxt]
+                    + (0.0 if times else gain[nxt])
                     - w_gap * gap
                     - turn_cost(before, centroids[last], centroids[nxt])
                 )
@@ -270,9 +362,10 @@ def _beam_path(
 
 def _arc_positions(
     pts: NDArray[np.float64], owner: NDArray[np.intp], path_pts: NDArray[np.float64]
-) -> NDArray[np.float64]:
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Arc-length position of each point on ``path_pts``, projecting each point only on the two
-    segments around its own path vertex ``owner`` (end segments extrapolated)."""
+    segments around its own path vertex ``owner`` (end segments extrapolated), and the
+    distance of the point from those segments."""
     seg = np.diff(path_pts, axis=0)
     seg_len = np.linalg.norm(seg, axis=1)
     seg_len = np.maximum(seg_len, 1e-12)
@@ -291,7 +384,43 @@ def _arc_positions(
         better = dist < best_d
         best_d[better] = dist[better]
         best_t[better] = s0[k[better]] + t[better] * ln[better]
-    return best_t
+    return best_t, best_d
+
+
+def _order_on_path(
+    centres: NDArray[np.float64],
+    weights: NDArray[np.float64],
+    coarse: NDArray[np.intp],
+    path: list[int],
+    path_pts: NDArray[np.float64],
+    share_dist: float,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """The fine clusters of the path's coarse nodes with their arc positions: (points, weights,
+    arc positions). A cluster of a node the path passes twice (a self-crossing) goes to the
+    pass whose segments lie nearer, and to both where both lie within ``share_dist`` (the
+    crossing itself, where the cable is at two places of its length)."""
+    visits: dict[int, list[int]] = {}
+    for i, c in enumerate(path):
+        visits.setdefault(int(c), []).append(i)
+    idx_all, t_all, d_all, pass_all = [], [], [], []
+    for k in range(max(len(v) for v in visits.values())):
+        rank = np.full(int(coarse.max()) + 1, -1, dtype=np.intp)
+        for c, v in visits.items():
+            rank[c] = v[min(k, len(v) - 1)]
+        idx = np.flatnonzero((coarse >= 0) & (rank[np.maximum(coarse, 0)] >= 0))
+        if k:  # only the nodes passed more than once have a second copy
+            twice = np.array([len(visits.get(int(c), [])) > k for c in coarse[idx]], dtype=bool)
+            idx = idx[twice]
+        t, d = _arc_positions(centres[idx], rank[coarse[idx]], path_pts)
+        idx_all.append(idx)
+        t_all.append(t)
+        d_all.append(d)
+        pass_all.append(np.full(len(idx), k))
+    idx, t, d = np.concatenate(idx_all), np.concatenate(t_all), np.concatenate(d_all)
+    nearest = np.full(len(centres), np.inf)
+    np.minimum.at(nearest, idx, d)
+    keep = (d <= nearest[idx] + 1e-12) | (d <= share_dist)
+    return centres[idx[keep]], weights[idx[keep]], t[keep]
 
 
 def _local_linear(
@@ -341,6 +470,8 @@ def initialize_chain(
     include_fixed_end: bool = True,
     expected_length: float | None = None,
     min_length_coverage: float = 0.5,
+    view: View | None = None,
+    max_hidden_gap: float = 0.3,
 ) -> ReebResult:
     """Initialise the cable chain from its point cloud (multi-resolution Reeb graph).
 
@@ -372,6 +503,11 @@ def initialize_chain(
             confidence 0): a mask that shows a fraction of the cable gives a chain that
             explains its points well but is not the cable.
         min_length_coverage: smallest acceptable ``length / expected_length``.
+        view: what the camera sees (3-D points only). A gap that it shows hidden behind
+            something above the table (a robot arm holding the cable) is bridged up to
+            ``max_hidden_gap``; a fixed end that it shows hidden gets a cluster of its own, so
+            the chain can start there and bridge to the first visible strand.
+        max_hidden_gap: longest hidden gap that is bridged, m.
 
     Returns:
         A :class:`ReebResult`; ``ok`` is False (with a message) on empty, tiny or unusable input.
@@ -400,6 +536,16 @@ def initialize_chain(
     _, centres, counts = voxel_labels(pts, fine_voxel)
     keep = counts >= max(2.0, min_cluster_frac * float(np.median(counts)))
     centres, counts = centres[keep], counts[keep].astype(np.float64)
+    hidden_start = (
+        view is not None
+        and dim == 3
+        and len(centres) > 0
+        and not np.any(np.linalg.norm(centres - start_pos, axis=1) <= max_start_dist)
+        and bool(view.hidden(start_pos[None, :])[0])
+    )
+    if hidden_start:  # the clamp is hidden (an arm above it): start from the known fixed end
+        centres = np.vstack([centres, start_pos])
+        counts = np.append(counts, float(np.median(counts)))
     n_fine = len(centres)
     if n_fine < 2:
         return _fail(n_nodes, dim, "no dense cluster of points (all look like outliers)")
@@ -408,8 +554,20 @@ def initialize_chain(
     tree = cKDTree(centres)
     edges = tree.query_pairs(radius, output_type="ndarray").reshape(-1, 2)
     edges, n_bridges = _bridge_components(
-        centres, edges, max_gap, 1.5 * fine_voxel, np.radians(max_bridge_angle_deg)
+        centres,
+        edges,
+        max_gap,
+        1.5 * fine_voxel,
+        np.radians(max_bridge_angle_deg),
+        view if dim == 3 else None,
+        max_hidden_gap,
     )
+    if hidden_start:
+        assert view is not None
+        link = _hidden_link(centres, n_fine - 1, view, max_hidden_gap)
+        if link is not None:
+            edges = np.vstack([edges, [[n_fine - 1, link]]])
+            n_bridges += 1
     lengths = np.linalg.norm(centres[edges[:, 0]] - centres[edges[:, 1]], axis=1)
     graph = coo_matrix(
         (np.maximum(lengths, 1e-9), (edges[:, 0], edges[:, 1])), shape=(n_fine, n_fine)
@@ -468,6 +626,7 @@ def initialize_chain(
     per_metre = float(np.median(mass)) / voxel
     gain = mass / per_metre
     first = int(coarse[start])
+    _add_crossing_jumps(cen, adjacency, gaps, first, max_gap, np.radians(max_bridge_angle_deg))
     prev = start_pos if np.linalg.norm(cen[first] - start_pos) > 0.25 * voxel else None
     path = _beam_path(
         first,
@@ -484,15 +643,15 @@ def initialize_chain(
     diag["n_path"] = len(path)
 
     # 5. refine with the fine clusters of the path's coarse nodes
-    rank = np.full(n_coarse, -1, dtype=np.intp)
-    rank[np.asarray(path)] = np.arange(len(path))
-    on_path = reach & (rank[np.maximum(coarse, 0)] >= 0)
-    fine_pts, fine_w = centres[on_path], counts[on_path]
-    owner = rank[coarse[on_path]]
+    reached = np.where(reach, coarse, -1)
     if len(path) >= 2:
         path_pts = cen[np.asarray(path)]
-        t = _arc_positions(fine_pts, owner, path_pts)
+        fine_pts, fine_w, t = _order_on_path(
+            centres, counts, reached, path, path_pts, share_dist=radius
+        )
     else:  # one coarse node: order along its principal axis, oriented away from the fixed end
+        on_path = reached == path[0]
+        fine_pts, fine_w = centres[on_path], counts[on_path]
         c = fine_pts - fine_pts.mean(axis=0)
         axis = np.linalg.svd(c * np.sqrt(fine_w)[:, None], full_matrices=False)[2][0]
         if (fine_pts.mean(axis=0) - start_pos) @ axis < 0:
@@ -501,7 +660,7 @@ def initialize_chain(
     t_lo = float(t.min())
     if include_fixed_end and len(path) >= 2:
         # nothing of the cable lies behind the clamp: start the line where the fixed end projects
-        t_fe = float(_arc_positions(start_pos[None, :], np.zeros(1, np.intp), path_pts)[0])
+        t_fe = float(_arc_positions(start_pos[None, :], np.zeros(1, np.intp), path_pts)[0][0])
         t_lo = min(max(t_lo, t_fe), float(t.max()))
     step = 0.5 * fine_voxel
     grid = np.arange(t_lo, t.max() + 0.5 * step, step)
@@ -519,7 +678,9 @@ def initialize_chain(
         return _fail(n_nodes, dim, f"chain too short: {length:.3f} m < {min_length} m", **diag)
     nodes = resample_polyline(line, n_nodes)
     coverage = float(np.mean(distances_to_chain(pts, nodes) <= inlier_dist))
-    message = f"chain of {length:.3f} m through {len(path)} of {n_coarse} Reeb nodes"
+    message = f"chain of {length:.3f} m through {len(set(path))} of {n_coarse} Reeb nodes"
+    if len(path) > len(set(path)):
+        message += f", crossing itself {len(path) - len(set(path))} time(s)"
     if expected_length is None:
         return ReebResult(
             nodes, True, message, coverage=coverage, length=length, confidence=coverage, **diag

@@ -14,6 +14,12 @@ Each :meth:`CableTracker.update`:
    re-initialised from the Reeb graph (``reinitialised=True``); if that fails too, the previous
    nodes are kept and the result says ``lost=True`` with a low confidence, and the next frame
    tries the Reeb graph first, then CPD from the last good nodes.
+5. A cable that leaves the camera's view: given the frame's :class:`~.view.View`, a Reeb
+   chain that is too short for the cable *and* whose loose end runs into the image border is
+   completed with a straight guess beyond the border, along the chain's last direction, up to
+   the known length. A straight line that leaves a convex view never re-enters it, so the guess
+   changes nothing that the camera sees. The result counts the nodes outside the view
+   (``unseen``); a chain that ends short of the cable inside the view is still refused.
 """
 
 from __future__ import annotations
@@ -26,10 +32,11 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from cableroute.core.errors import PerceptionError
-from cableroute.core.geometry import polyline_lengths
+from cableroute.core.geometry import polyline_lengths, resample_polyline
 from cableroute.perception.cpd import cpd_register, equalize_spacing, warm_sigma2
 from cableroute.perception.pointcloud import distances_to_chain
 from cableroute.perception.reeb import initialize_chain
+from cableroute.perception.view import View
 
 
 @dataclass(frozen=True, eq=False)
@@ -47,6 +54,10 @@ class TrackResult:
         residual: mean distance of those points to the chain, m.
         length: chain length, m.
         iterations: CPD iterations run (0 when CPD did not run).
+        unseen: nodes outside the camera's view (0 without a view test); their positions are
+            a guess (see the module docstring, step 5).
+        visible_length: length of the chain's part the points support when it was completed
+            beyond the view, else the chain length, m.
     """
 
     nodes: NDArray[np.float64]
@@ -58,6 +69,8 @@ class TrackResult:
     residual: float = float("nan")
     length: float = float("nan")
     iterations: int = 0
+    unseen: int = 0
+    visible_length: float = float("nan")
 
 
 def _nearest_distance(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -104,6 +117,10 @@ class CableTracker:
             (see ``_extend_tip``).
         quality_points: the quality check uses every k-th point, k chosen to keep at most this
             many.
+        view_probe: a chain's loose end runs into the image border when the point this far
+            beyond it, along its last direction, is out of view, m.
+        min_visible: a chain completed beyond the view must itself cover at least this fraction
+            of ``cable_length``.
         reeb: extra keyword arguments for
             :func:`~cableroute.perception.reeb.initialize_chain`.
     """
@@ -130,6 +147,8 @@ class CableTracker:
     axis_offset: float = 0.0
     tip_quantile: float = 0.9
     quality_points: int = 1000
+    view_probe: float = 0.02
+    min_visible: float = 0.3
     reeb: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -162,7 +181,11 @@ class CableTracker:
 
     # ----------------------------------------------------------------- update
     def update(
-        self, points: ArrayLike, *, anchors: Mapping[int, ArrayLike] | None = None
+        self,
+        points: ArrayLike,
+        *,
+        anchors: Mapping[int, ArrayLike] | None = None,
+        view: View | None = None,
     ) -> TrackResult:
         """Estimate the chain from this frame's cable points.
 
@@ -170,6 +193,8 @@ class CableTracker:
             points: (M, 3) cable points, table frame, m (non-finite rows are dropped).
             anchors: ``{node index: (3,) position}`` of nodes known this frame (e.g. held by a
                 gripper), table frame, m; used as CPD anchors.
+            view: what the camera sees this frame; lets a chain that runs out of the image be
+                completed beyond it and a hidden gap be bridged, and counts the unseen nodes.
 
         Returns:
             A :class:`TrackResult`.
@@ -187,19 +212,19 @@ class CableTracker:
             return self._stale(f"too few points ({len(pts)} < {self.min_points}); state kept")
 
         if self._nodes is None or self._lost:
-            res = self._try_reeb(pts, "initialised")
+            res = self._try_reeb(pts, "initialised", view)
             if res is not None:
                 return res
             if self._nodes is not None:  # lost before: CPD from the last good chain
-                res, _ = self._try_cpd(pts, anchors)
+                res, _ = self._try_cpd(pts, anchors, view)
                 if res is not None:
                     return res
             return self._mark_lost("Reeb-graph initialisation failed")
 
-        res, why = self._try_cpd(pts, anchors)
+        res, why = self._try_cpd(pts, anchors, view)
         if res is not None:
             return res
-        res = self._try_reeb(pts, f"re-initialised ({why})")
+        res = self._try_reeb(pts, f"re-initialised ({why})", view)
         if res is not None:
             return res
         return self._mark_lost(f"CPD check failed ({why}) and Reeb-graph initialisation failed")
@@ -221,28 +246,79 @@ class CableTracker:
         self._sigma2 = sigma2
         self._lost = False
 
-    def _try_reeb(self, pts: NDArray[np.float64], what: str) -> TrackResult | None:
+    def _try_reeb(
+        self, pts: NDArray[np.float64], what: str, view: View | None
+    ) -> TrackResult | None:
         opts = {"expected_length": self.cable_length, **self.reeb}
-        r = initialize_chain(pts, self.fixed_end, n_nodes=self.n_nodes, **opts)
-        if not r.ok:
+        r = initialize_chain(pts, self.fixed_end, n_nodes=self.n_nodes, view=view, **opts)
+        nodes, message = r.nodes, r.message
+        completed = self._complete_beyond_view(nodes, view)
+        if completed is not None:
+            nodes = completed
+            message = (
+                f"chain of {r.length:.3f} m runs out of view; completed to the "
+                f"{self.cable_length:.3f} m cable beyond the image border"
+            )
+        elif not r.ok:
             return None
-        q = self._quality(pts, r.nodes, previous=None)
+        q = self._quality(pts, nodes, previous=None)
         if not q.ok:
             return None
-        self._accept(r.nodes, None)
+        self._accept(nodes, None)
         return TrackResult(
-            r.nodes.copy(),
+            nodes.copy(),
             q.confidence,
             True,
             False,
-            f"{what} from the Reeb graph: {r.message}",
+            f"{what} from the Reeb graph: {message}",
             q.explained,
             q.residual,
             q.length,
+            0,
+            *self._view_stats(nodes, view),
         )
 
+    def _complete_beyond_view(
+        self, nodes: NDArray[np.float64], view: View | None
+    ) -> NDArray[np.float64] | None:
+        """The chain completed beyond the image border (step 5), or None where that does not
+        apply: no view test or known length, a chain long enough already, or one that ends
+        short of the cable inside the view."""
+        if view is None or self.cable_length is None or not np.all(np.isfinite(nodes)):
+            return None
+        arc = polyline_lengths(nodes)
+        missing = self.cable_length - float(arc[-1])
+        if missing <= (1.0 - self.length_band[0]) * self.cable_length:
+            return None
+        if arc[-1] < self.min_visible * self.cable_length:
+            return None
+        # the last direction over about one probe length, in the table plane
+        k = min(int(np.searchsorted(arc, arc[-1] - self.view_probe)), len(nodes) - 2)
+        u = nodes[-1] - nodes[k]
+        u[2] = 0.0
+        norm = float(np.linalg.norm(u))
+        if norm < 1e-6:
+            return None
+        u /= norm
+        if bool(view.contains((nodes[-1] + self.view_probe * u)[None, :])[0]):
+            return None  # the chain ends inside the view: the cable is not all there
+        tail = nodes[-1] + np.linspace(0.0, missing, 10)[1:, None] * u
+        return resample_polyline(np.vstack([nodes, tail]), self.n_nodes)
+
+    @staticmethod
+    def _view_stats(nodes: NDArray[np.float64], view: View | None) -> tuple[int, float]:
+        """(nodes out of view, length of the segments between two nodes in view, m)."""
+        seg = np.linalg.norm(np.diff(nodes, axis=0), axis=1)
+        if view is None:
+            return 0, float(seg.sum())
+        seen = np.asarray(view.contains(nodes), dtype=bool)
+        return int(np.count_nonzero(~seen)), float(seg[seen[:-1] & seen[1:]].sum())
+
     def _try_cpd(
-        self, pts: NDArray[np.float64], anchors: Mapping[int, ArrayLike] | None
+        self,
+        pts: NDArray[np.float64],
+        anchors: Mapping[int, ArrayLike] | None,
+        view: View | None,
     ) -> tuple[TrackResult | None, str]:
         assert self._nodes is not None
         prior = self._nodes
@@ -281,6 +357,7 @@ class CableTracker:
                 q.residual,
                 q.length,
                 r.iterations,
+                *self._view_stats(nodes, view),
             ),
             "",
         )

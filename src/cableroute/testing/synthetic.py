@@ -63,6 +63,51 @@ def u_curve(length: float = 0.8, turn_radius: float = 0.08, **kw: Any) -> NDArra
     )
 
 
+def loop_curve(
+    length: float = 0.8,
+    loop_radius: float = 0.05,
+    *,
+    start: ArrayLike = (-0.4, 0.0, 0.006),
+    lift: float = 0.0,
+    n: int = 801,
+) -> NDArray[np.float64]:
+    """A cable that crosses itself once, an alpha-shaped loop: a straight lead down to the
+    right, the crossing, a loop of ``loop_radius`` whose centre lies two radii below the
+    crossing (so the two passes cross at 60 degrees), and a straight lead up to the right.
+
+    ``lift`` raises the second pass over the crossing by that much (the strand on top, lifted
+    clear of the one below), m. Returns (n, 3) points equally spaced in arc length, m.
+    """
+    r = float(loop_radius)
+    phi = np.arcsin(0.5)  # centre 2 r below the crossing
+    tangent = np.sqrt(3.0) * r  # crossing to the tangent points
+    u1, u2 = np.array([np.sin(phi), -np.cos(phi)]), np.array([np.sin(phi), np.cos(phi)])
+    centre = np.array([0.0, -2.0 * r])
+    t1 = tangent * u1
+    a1 = np.arctan2(*(t1 - centre)[::-1])
+    arc = np.pi + 2.0 * phi  # the long way round, clockwise from one tangent point to the other
+    lead = 0.5 * (length - 2.0 * tangent - arc * r)
+    if lead <= 0:
+        raise ValueError(f"a loop of radius {loop_radius} m does not fit in {length} m")
+    ang = a1 - np.linspace(0.0, arc, 400)
+    xy = np.vstack(
+        [
+            -lead * u1,
+            t1,
+            centre + r * np.column_stack([np.cos(ang), np.sin(ang)]),
+            lead * u2,
+        ]
+    )
+    p0 = np.asarray(start, dtype=np.float64).reshape(3)
+    line = np.column_stack([xy - xy[0] + p0[:2], np.full(len(xy), p0[2])])
+    line = resample_polyline(line, n)
+    if lift:  # the second pass, within 2 radii of the crossing, goes over the first
+        dist = np.linalg.norm(line[:, :2] - (p0[:2] + lead * u1), axis=1) / (2.0 * r)
+        second = (dist < 1.0) & (np.arange(n) > n // 2)
+        line[second, 2] += lift * np.cos(0.5 * np.pi * dist[second]) ** 2
+    return line
+
+
 def sample_tube(
     centre_line: NDArray[np.floating],
     n_points: int,

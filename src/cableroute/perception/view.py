@@ -1,0 +1,86 @@
+"""What one camera frame can see: its image bounds and the objects its depth shows in front.
+
+The tracker and the Reeb-graph initialiser take a :class:`View` so that they can tell a cable
+that is not there from one they cannot see: a chain that runs into the image border is completed
+beyond it, and a gap in the cable's points that something above the table hides (a robot arm
+holding the cable) may be bridged further than an unexplained gap. Both tests use only what the
+camera measures, so they work the same on a real sensor.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+from numpy.typing import NDArray
+
+from cableroute.core.camera_model import project_to_image
+
+
+@runtime_checkable
+class View(Protocol):
+    """The view tests of one frame (table-frame points, m)."""
+
+    def contains(self, points: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """(M,) which of the (M, 3) points project inside the image."""
+        ...
+
+    def hidden(self, points: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """(M,) which of the (M, 3) points lie in the image but behind something the depth
+        shows in front of them (or where the depth has no reading)."""
+        ...
+
+
+@dataclass(frozen=True, eq=False)
+class CameraView:
+    """The :class:`View` of an :class:`~cableroute.core.interfaces.RGBDFrame`.
+
+    Attributes:
+        frame: the frame (its intrinsics, pose and depth are used).
+        margin_px: a point nearer than this to the image border counts as out of view, px.
+        occlusion_tol: a point is hidden where the depth reading is nearer to the camera than
+            the point by more than this, m.
+    """
+
+    frame: object
+    margin_px: float = 3.0
+    occlusion_tol: float = 0.015
+
+    def _project(
+        self, points: NDArray[np.float64]
+    ) -> tuple[NDArray[np.bool_], NDArray[np.intp], NDArray[np.intp], NDArray[np.float64]]:
+        intr = self.frame.intrinsics  # type: ignore[attr-defined]
+        u, v, z = project_to_image(np.asarray(points, float), intr, self.frame.pose)  # type: ignore[attr-defined]
+        m = self.margin_px
+        with np.errstate(invalid="ignore"):
+            inside = (u >= m) & (u <= intr.width - 1 - m) & (v >= m) & (v <= intr.height - 1 - m)
+        inside &= z > 0
+        col = np.where(inside, np.rint(np.nan_to_num(u)), 0).astype(np.intp)
+        row = np.where(inside, np.rint(np.nan_to_num(v)), 0).astype(np.intp)
+        return inside, row, col, z
+
+    def contains(self, points: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """(M,) which points project inside the image, ``margin_px`` from its border."""
+        return self._project(points)[0]
+
+    def hidden(self, points: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """(M,) which points are in the image but behind something nearer to the camera."""
+        inside, row, col, z = self._project(points)
+        depth = np.asarray(self.frame.depth, dtype=np.float64)[row, col]  # type: ignore[attr-defined]
+        with np.errstate(invalid="ignore"):
+            in_front = ~np.isfinite(depth) | (depth < z - self.occlusion_tol)
+        return inside & in_front
+
+
+def segment_hidden(
+    view: View, a: NDArray[np.float64], b: NDArray[np.float64], *, step: float = 0.005
+) -> float:
+    """Fraction of the segment a-b (its inner part, 1 cm clear of each end) that ``view``
+    cannot see."""
+    length = float(np.linalg.norm(b - a))
+    if length <= 0.02:
+        return 0.0
+    t = np.linspace(0.01 / length, 1.0 - 0.01 / length, max(int(length / step), 2))
+    pts = a[None, :] + t[:, None] * (b - a)[None, :]
+    return float(np.mean(view.hidden(pts)))
