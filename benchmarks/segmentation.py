@@ -76,6 +76,9 @@ def main(argv: list[str] | None = None) -> int:
     from cableroute.training.segmentation.record import EVAL_PRESETS
 
     torch.set_num_threads(1)
+    import cv2
+
+    cv2.setNumThreads(1)  # the edge refinement's and the colour filter's OpenCV calls too
     if args.make_eval:
         os.environ.setdefault("MUJOCO_GL", "egl")
         from cableroute.training.segmentation.record import record_eval_set
@@ -85,32 +88,41 @@ def main(argv: list[str] | None = None) -> int:
     if not presets:
         p.error(f"no evaluation set under {args.eval}; run with --make-eval")
 
-    unet = Segmenter.default() if args.weights is None else Segmenter.from_checkpoint(args.weights)
+    def load(**opts):
+        if args.weights is None:
+            return Segmenter.default(**opts)
+        return Segmenter.from_checkpoint(args.weights, **opts)
+
+    unet, raw = load(), load(edges="none")  # raw: the net's own edges, for comparison
     cf = ColorFilterSegmenter()
     src = "shipped" if args.weights is None else str(args.weights)
     print(f"U-Net: {src}, input {unet.input_size}, arch {unet.model.arch_config()}")
     print(f"evaluation set: {args.eval}")
     print(
-        f"{'preset':<15}{'frames':>7}{'unet IoU':>10}{'(mean/fr)':>10}{'cf IoU':>9}{'(mean/fr)':>10}"
+        f"{'preset':<15}{'frames':>7}{'unet IoU':>10}{'(mean/fr)':>10}{'raw IoU':>9}"
+        f"{'cf IoU':>9}{'(mean/fr)':>10}"
     )
     pairs: list[str] = []
-    res: dict[str, tuple[float, float]] = {}
+    res: dict[str, tuple[float, float, float]] = {}
     for name in presets:
         folder = args.eval / name
         n = len(frame_indices(folder, "gt_masks"))
         su = score_segmenter(unet, folder)
         sc = score_segmenter(cf, folder)
-        res[name] = (su.dataset_iou, sc.dataset_iou)
+        sr = score_segmenter(raw, folder)
+        res[name] = (su.dataset_iou, sc.dataset_iou, sr.dataset_iou)
         print(
-            f"{name:<15}{n:>7}{su.dataset_iou:>10.3f}{su.mean_iou:>10.3f}"
+            f"{name:<15}{n:>7}{su.dataset_iou:>10.3f}{su.mean_iou:>10.3f}{sr.dataset_iou:>9.3f}"
             f"{sc.dataset_iou:>9.3f}{sc.mean_iou:>10.3f}"
         )
     unseen = [n for n in presets if n != "rope-red"] or presets
     u = np.array([res[n][0] for n in unseen])
     c = np.array([res[n][1] for n in unseen])
+    r = np.array([res[n][2] for n in unseen])
     print(
         f"unseen presets ({len(unseen)}): U-Net IoU min {u.min():.3f} mean {u.mean():.3f}; "
-        f"colour filter min {c.min():.3f} mean {c.mean():.3f}"
+        f"colour filter min {c.min():.3f} mean {c.mean():.3f}; "
+        f"U-Net without edge refinement min {r.min():.3f} mean {r.mean():.3f}"
     )
     u_all = np.array([res[n][0] for n in presets])
     print(f"all presets ({len(presets)}): U-Net IoU min {u_all.min():.3f} mean {u_all.mean():.3f}")
@@ -122,10 +134,12 @@ def main(argv: list[str] | None = None) -> int:
 
         frame = cv2.resize(frame, (640, 480), interpolation=cv2.INTER_LINEAR)
     unet_fps = _fps(unet, frame, args.fps_frames)
+    raw_fps = _fps(raw, frame, args.fps_frames)
     cf_fps = _fps(cf, frame, args.fps_frames)
     print(
-        f"speed on a 640x480 frame, 1 torch thread: U-Net {1000 / unet_fps:.1f} ms "
-        f"({unet_fps:.1f} fps), colour filter {1000 / cf_fps:.1f} ms ({cf_fps:.1f} fps)"
+        f"speed on a 640x480 frame, 1 thread: U-Net {1000 / unet_fps:.1f} ms "
+        f"({unet_fps:.1f} fps; without edge refinement {1000 / raw_fps:.1f} ms), "
+        f"colour filter {1000 / cf_fps:.1f} ms ({cf_fps:.1f} fps)"
     )
 
     pairs += [
@@ -134,6 +148,8 @@ def main(argv: list[str] | None = None) -> int:
         f"unet_iou_mean={u.mean():.3f}",
         f"cf_iou_min={c.min():.3f}",
         f"cf_iou_mean={c.mean():.3f}",
+        f"unet_raw_iou_min={r.min():.3f}",
+        f"unet_raw_fps={raw_fps:.1f}",
         f"unet_fps={unet_fps:.1f}",
         f"cf_fps={cf_fps:.1f}",
     ]

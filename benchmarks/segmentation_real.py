@@ -43,20 +43,26 @@ def _pairs(spec: str) -> tuple[str, list[tuple[Path, Path]]]:
     return Path(spec.split(":")[0]).name, paired_images(images, masks)
 
 
-def _ms(seg, frame: np.ndarray, n: int) -> tuple[float, float]:
-    """Median wall-clock and CPU ms of ``seg.predict(frame)``.
+def _ms(segs: dict, frame: np.ndarray, n: int) -> dict[str, tuple[float, float]]:
+    """Median wall-clock and CPU ms of ``seg.predict(frame)`` for every segmenter.
 
-    CPU time is that of this process (one torch thread): on a shared machine it is close to
-    what the wall clock shows when the machine is idle.
+    The segmenters take turns, one frame each per round, so that a change in the machine's
+    load falls on all of them alike. CPU time is that of this process: on a shared machine
+    it is close to what the wall clock shows when the machine is idle.
     """
-    seg.predict(frame)  # warm-up
-    wall, cpu = [], []
+    wall: dict[str, list[float]] = {k: [] for k in segs}
+    cpu: dict[str, list[float]] = {k: [] for k in segs}
+    for seg in segs.values():
+        seg.predict(frame)  # warm-up
     for _ in range(n):
-        t, c = time.perf_counter(), time.process_time()
-        seg.predict(frame)
-        wall.append(time.perf_counter() - t)
-        cpu.append(time.process_time() - c)
-    return 1000.0 * float(np.median(wall)), 1000.0 * float(np.median(cpu))
+        for k, seg in segs.items():
+            t, c = time.perf_counter(), time.process_time()
+            seg.predict(frame)
+            wall[k].append(time.perf_counter() - t)
+            cpu[k].append(time.process_time() - c)
+    return {
+        k: (1000.0 * float(np.median(wall[k])), 1000.0 * float(np.median(cpu[k]))) for k in segs
+    }
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -94,13 +100,19 @@ def main(argv: list[str] | None = None) -> int:
     from cableroute.perception.segmenter import ColorFilterSegmenter, Segmenter
 
     torch.set_num_threads(1)
+    cv2.setNumThreads(1)  # the refinement's and the colour filter's OpenCV calls too
     opts = dict(cable_width_px=args.cable_width, scales=args.scales)
     unet = (
         Segmenter.default(**opts)
         if args.weights is None
         else Segmenter.from_checkpoint(args.weights, **opts)
     )
-    segs = {"unet": unet, "cf": ColorFilterSegmenter()}
+    raw = (
+        Segmenter.default(**opts, edges="none")
+        if args.weights is None
+        else Segmenter.from_checkpoint(args.weights, **opts, edges="none")
+    )
+    segs = {"unet": unet, "unet_raw": raw, "cf": ColorFilterSegmenter()}
     for k, w in enumerate(args.compare):
         segs[f"cmp{k + 1}"] = Segmenter.from_checkpoint(w, **opts)
     print(
@@ -149,7 +161,7 @@ def main(argv: list[str] | None = None) -> int:
 
     assert first_frame is not None
     frame = cv2.resize(first_frame, (640, 480), interpolation=cv2.INTER_AREA)
-    speed = {n: _ms(s, frame, args.timed) for n, s in segs.items()}
+    speed = _ms(segs, frame, args.timed)
     print(
         "speed on a 640x480 frame, 1 torch thread (wall / CPU): "
         + ", ".join(f"{n} {w:.1f} / {c:.1f} ms" for n, (w, c) in speed.items())

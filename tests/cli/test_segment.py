@@ -59,6 +59,13 @@ def test_folder_with_ground_truth_writes_masks_overlays_and_metrics(tiny_folder,
     assert 0.0 <= report["pooled"]["iou"] <= report["pooled"]["f1"] <= 1.0
     # the red cable on a plain synthetic table is easy: the shipped net must find it
     assert report["pooled"]["iou"] > 0.5
+    assert report["options"]["edges"] == "guided" and report["options"]["threshold"] == 0.35
+    raw = tmp_path / "raw"
+    args = ["segment", str(img), "--gt", str(gt), "--out", str(raw), "--edges", "none"]
+    assert main([*args, "--no-overlays"]) == 0
+    report_raw = json.loads((raw / "metrics.json").read_text())
+    assert report_raw["options"]["edges"] == "none" and report_raw["options"]["threshold"] == 0.5
+    assert report_raw["pooled"]["iou"] > 0.5
 
 
 def test_single_image_and_images_masks_layout(tiny_folder, tmp_path, capsys):

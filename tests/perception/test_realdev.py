@@ -34,10 +34,11 @@ CI_SUBSET = (
 """Ten images: four wire harnesses, three cabinet scenes, three rope scenes."""
 
 POOLED_IOU_FLOOR = 0.6
-"""The shipped weights measure 0.724 pooled on these ten images (2026-12-15; all 140: 0.780);
-the first shipped net, with today's inference, about 0.5."""
+"""The shipped weights measure 0.739 pooled on these ten images with their refined edges
+(2026-12-24; all 140: 0.798; their own edges: 0.724 and 0.780); the first shipped net, with
+today's inference, about 0.5."""
 PER_SOURCE_IOU_FLOOR = 0.35
-"""Measured 2026-12-15: bwh 0.756, labd 0.475, sbhc 0.856."""
+"""Measured 2026-12-24: bwh 0.770, labd 0.500, sbhc 0.880."""
 
 
 def realdev_or_skip(root: Path = REALDEV) -> Path:

@@ -25,15 +25,19 @@ class _Recorder(torch.nn.Module):
 
     r = 2
 
+    unshuffle = r
+
     def __init__(self) -> None:
         super().__init__()
         self.shapes: list[tuple[int, int]] = []
+        self.head = torch.nn.Conv2d(self.r**2, self.r**2, 1)  # passes the features through
+        torch.nn.init.eye_(self.head.weight[:, :, 0, 0])
+        torch.nn.init.zeros_(self.head.bias)
 
-    def forward_cells(self, cells: torch.Tensor) -> torch.Tensor:
+    def features(self, cells: torch.Tensor) -> torch.Tensor:
         r = self.r
         self.shapes.append((int(cells.shape[-2]) * r, int(cells.shape[-1]) * r))
-        red = torch.nn.functional.pixel_shuffle(cells[:, : r * r], r)  # centred: > 0 is red
-        return red * 20.0
+        return cells[:, 0::3] * 20.0  # "ijc" cells: the red sub-pixels, > 0 where red
 
 
 def _segmenter(size=(48, 64), **kw) -> tuple[Segmenter, _Recorder]:
@@ -107,3 +111,22 @@ def test_folded_inference_net_matches_the_model() -> None:
     with torch.inference_mode():
         want = model.eval()(x)[0, 0].numpy()
     np.testing.assert_allclose(seg.predict_logits(rgb), want, atol=1e-4)
+
+
+def test_edges_mode_sets_the_threshold_and_is_validated() -> None:
+    guided, _ = _segmenter(scales="single", edges="guided")
+    raw, _ = _segmenter(scales="single")  # weights whose json names no edges: the net's own
+    assert guided.edges is not None and raw.edges is None
+    assert guided.threshold == pytest.approx(0.35) and raw.threshold == pytest.approx(0.5)
+    model = UNet(base=4, depth=2, unshuffle=2)
+    assert Segmenter(model, (48, 64), config={"edges": "guided"}).edges is not None
+    assert Segmenter(model, (48, 64), config={"edges": "guided"}, edges="none").edges is None
+    assert Segmenter.default().edges is not None  # the shipped weights ask for them
+    assert _segmenter(threshold=0.6)[0].threshold == pytest.approx(0.6)
+    rgb = _frame(96, 128, 5)
+    for seg in (guided, raw):
+        np.testing.assert_array_equal(seg.predict(rgb), seg.predict_proba(rgb) > seg.threshold)
+    with pytest.raises(PerceptionError, match="edges"):
+        _segmenter(edges="sharp")
+    with pytest.raises(PerceptionError, match="threshold"):
+        _segmenter(threshold=1.5)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import copy
+
 import pytest
 import torch
 
@@ -85,7 +87,11 @@ def test_cells_from_the_uint8_frame_match_forward(r: int) -> None:
     import numpy as np
     import torch.nn.functional as F
 
-    from cableroute.perception.unet import image_to_cells
+    from cableroute.perception.unet import (
+        cell_logits_to_image,
+        image_to_cells,
+        pixel_major_stem,
+    )
 
     rgb = (np.random.default_rng(r).random((16, 24, 3)) * 255).astype(np.uint8)
     x = torch.from_numpy(rgb.transpose(2, 0, 1).copy()).float()[None] / 255.0
@@ -96,3 +102,9 @@ def test_cells_from_the_uint8_frame_match_forward(r: int) -> None:
     net = UNet(base=4, depth=2, unshuffle=r).eval()
     with torch.inference_mode():
         torch.testing.assert_close(net.forward_cells(got), net(x), atol=1e-5, rtol=0)
+        fast = pixel_major_stem(copy.deepcopy(net))
+        torch.testing.assert_close(fast.forward_cells(image_to_cells(rgb, r, "ijc")), net(x))
+        z = cell_logits_to_image(net, net.features(got))
+        np.testing.assert_allclose(z, net.forward_cells(got)[0, 0].numpy(), atol=1e-5)
+    with pytest.raises(ValueError, match="order"):
+        image_to_cells(rgb, r, "jic")

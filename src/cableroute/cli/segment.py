@@ -60,7 +60,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--threshold",
         type=argtypes.real(0.0, 1.0, low_open=True),
         default=None,
-        help="probability threshold (default: the weights')",
+        help="probability threshold (default: 0.35 with guided edges, else the weights')",
+    )
+    p.add_argument(
+        "--edges",
+        choices=("guided", "none"),
+        default=None,
+        help="guided: snap the net's mask edges to the image's colour edges "
+        "(default: as the weights' json says; guided for the shipped weights)",
     )
     p.add_argument(
         "--every", type=argtypes.positive, default=1, help="video: segment every N-th frame"
@@ -139,7 +146,7 @@ def run(args: argparse.Namespace) -> int:
         raise PerceptionError(f"--weights {args.weights}: no such file")
     argtypes.output_folder(args.out, "--out")
     opts: dict[str, Any] = dict(
-        cable_width_px=args.cable_width, scales=args.scales, threads=args.threads
+        cable_width_px=args.cable_width, scales=args.scales, threads=args.threads, edges=args.edges
     )
     seg = (
         Segmenter.default(**opts)
@@ -259,6 +266,7 @@ def run(args: argparse.Namespace) -> int:
         "options": {
             "cable_width_px": args.cable_width,
             "scales": args.scales,
+            "edges": "none" if seg.edges is None else "guided",
             "threshold": seg.threshold,
         },
         "images": len(rows),

@@ -55,11 +55,11 @@ from cableroute.primitives.base import (
     clear_pick_node,
     nearest_node,
     pick_span,
-    pick_yaw_at,
     repeats,
     setback_within,
     step_primitives,
     vary_action,
+    with_pick_at,
 )
 from cableroute.primitives.reach import limit_to_reach
 
@@ -244,13 +244,7 @@ class Executor:
         j = int(visible[np.argmin(np.abs(visible - action.pick_node))])
         j = clear_pick_node(inp, j, int(visible.min()), int(visible.max()))
         info = {**action.info, "in_view": {"requested_node": int(action.pick_node)}}
-        return replace(
-            action,
-            pick_xy=(float(inp.nodes[j, 0]), float(inp.nodes[j, 1])),
-            pick_yaw=pick_yaw_at(inp.nodes, j),
-            pick_node=j,
-            info=info,
-        )
+        return with_pick_at(action, inp, j, info=info)
 
     def fall_back(
         self, action: PrimitiveAction, inp: PrimitiveInput, kind: PrimitiveKind

@@ -10,10 +10,14 @@ the frame is given (``cable_width_px``), so that the cable appears at the width 
 trained around. The scaled frame is padded (reflected) to a multiple of the net's stride,
 and the logits are cropped and resized back to the frame. With ``scales="auto"`` (default)
 the cable width is measured on the first pass's mask and, if it is far outside the widths
-the net was trained on, the frame is segmented again at the scale that fits.
+the net was trained on, the frame is segmented again at the scale that fits. With
+``edges="guided"`` (the shipped weights' choice, from their json's ``edges``) the probabilities
+are then refined by a guided filter on the cable's colour axis
+(:mod:`cableroute.perception.edge_refine`), and thresholded at its own threshold.
 
 Inference runs on a copy of the net with its batch norms folded into the convolutions,
-in channels-last memory layout (faster on CPUs).
+its first convolution taking pixel-major cells (cheaper to build), in channels-last memory
+layout (faster on CPUs).
 
 torch is imported by this module only (not by ``cableroute`` or ``cableroute.perception``).
 """
@@ -22,6 +26,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+from dataclasses import replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -33,7 +38,15 @@ from numpy.typing import NDArray
 
 from cableroute.core.errors import PerceptionError
 from cableroute.perception.color_filter import RED_ROPE, HSVThresholds, color_filter_mask
-from cableroute.perception.unet import UNet, build_unet, fold_batchnorm, image_to_cells
+from cableroute.perception.edge_refine import GuidedEdges, refine_edges, refined_mask
+from cableroute.perception.unet import (
+    UNet,
+    build_unet,
+    cell_logits_to_image,
+    fold_batchnorm,
+    image_to_cells,
+    pixel_major_stem,
+)
 
 WEIGHTS_PACKAGE = "cableroute"
 WEIGHTS_SUBDIR = "weights"
@@ -46,6 +59,10 @@ LEGACY_TRAIN_WIDTH_PX = (3.0, 8.0)
 
 SCALE_MODES = ("auto", "single")
 """``auto``: rescale and rerun when the measured cable width is off; ``single``: one pass."""
+
+EDGE_MODES = ("guided", "none")
+"""``guided``: refine the net's edges (:func:`~cableroute.perception.edge_refine.refine_edges`);
+``none``: the net's probabilities as they are."""
 
 
 def measure_cable_width(mask: NDArray[np.bool_]) -> float:
@@ -81,14 +98,20 @@ class Segmenter:
         model: a :class:`~cableroute.perception.unet.UNet` (put in eval mode here).
         input_size: (height, width) of the net's training frames, px; a frame is scaled so
             that its long side is ``max(input_size)`` unless ``cable_width_px`` is given.
-        threshold: probability above which a pixel is cable.
-        config: the json config the weights came with (kept for reference).
+        threshold: probability above which a pixel is cable (None: the refinement's
+            threshold with ``edges="guided"``, else the weights' own, ``config["threshold"]``).
+        config: the json config the weights came with (its ``threshold`` is the net's own,
+            used on unrefined probabilities).
         threads: torch intra-op threads, capped at 2; only ever lowers the process-wide
             setting. Default 1: perception shares the CPU with the simulator and planner,
             and on a busy 2-core machine 2 threads ran several times slower than 1.
         cable_width_px: expected cable width in the frames, px (None: unknown). The frame is
             then scaled so that the cable appears ``train_width_px`` wide to the net.
         scales: ``"auto"`` or ``"single"`` (see :data:`SCALE_MODES` and the module docstring).
+        edges: ``"guided"`` or ``"none"`` (see :data:`EDGE_MODES`); None: the weights' json
+            says (``config["edges"]``), else ``"none"``. The refinement's parameters were
+            chosen for the shipped net; a net fine-tuned on its own labels can already have the
+            right width (docs/perception.md, "Own-frames recipe").
     """
 
     def __init__(
@@ -96,16 +119,27 @@ class Segmenter:
         model: UNet,
         input_size: tuple[int, int],
         *,
-        threshold: float = 0.5,
+        threshold: float | None = None,
         config: dict[str, Any] | None = None,
         threads: int = 1,
         cable_width_px: float | None = None,
         scales: str = "auto",
+        edges: str | None = None,
     ) -> None:
         self.model = model.eval()
         self.input_size = (int(input_size[0]), int(input_size[1]))
-        self.threshold = float(threshold)
         self.config = dict(config or {})
+        if edges is None:
+            edges = str(self.config.get("edges", "none"))
+        if edges not in EDGE_MODES:
+            raise PerceptionError(f"edges must be one of {EDGE_MODES}, got {edges!r}")
+        self.edges: GuidedEdges | None = GuidedEdges() if edges == "guided" else None
+        self.net_threshold = float(self.config.get("threshold", 0.5))
+        if threshold is None:
+            threshold = self.edges.threshold if self.edges else self.net_threshold
+        if not 0.0 < float(threshold) < 1.0:
+            raise PerceptionError(f"threshold must lie in (0, 1), got {threshold}")
+        self.threshold = float(threshold)
         n = max(1, min(int(threads), MAX_THREADS))
         if torch.get_num_threads() > n:
             torch.set_num_threads(n)
@@ -118,7 +152,8 @@ class Segmenter:
             raise PerceptionError(f"scales must be one of {SCALE_MODES}, got {scales!r}")
         self.scales = scales
         self.stride = int(model.unshuffle) * 2 ** int(model.depth)
-        self._net = fold_batchnorm(self.model).to(memory_format=torch.channels_last)
+        net = pixel_major_stem(fold_batchnorm(self.model))
+        self._net = net.to(memory_format=torch.channels_last)
 
     @property
     def train_width_px(self) -> float:
@@ -141,7 +176,8 @@ class Segmenter:
         """Build from the bytes of a ``.pt`` state dict and its parsed json config.
 
         The SHA-256 recorded in the config (``sha256``), if any, must match ``weights``.
-        ``options`` go to the constructor (``cable_width_px``, ``scales``).
+        ``options`` go to the constructor (``cable_width_px``, ``scales``, ``edges``,
+        ``threshold``).
         """
         import io
 
@@ -164,7 +200,6 @@ class Segmenter:
         return cls(
             model,
             (int(size[0]), int(size[1])),
-            threshold=float(config.get("threshold", 0.5)),
             config=config,
             threads=threads,
             **options,
@@ -252,9 +287,9 @@ class Segmenter:
         ph, pw = -sh % k, -sw % k
         if ph or pw:
             small = cv2.copyMakeBorder(small, 0, ph, 0, pw, cv2.BORDER_REFLECT_101)
-        x = image_to_cells(np.ascontiguousarray(small), self.model.unshuffle)
+        x = image_to_cells(np.ascontiguousarray(small), self.model.unshuffle, "ijc")
         with torch.inference_mode():
-            z = self._net.forward_cells(x)[0, 0, :sh, :sw].numpy()
+            z = cell_logits_to_image(self._net, self._net.features(x))[:sh, :sw]
         if (sh, sw) != (h, w):
             z = cv2.resize(z, (w, h), interpolation=cv2.INTER_LINEAR)
         return np.ascontiguousarray(z, dtype=np.float32)
@@ -269,13 +304,19 @@ class Segmenter:
             cable_width_px: expected cable width in this frame, px (overrides the
                 constructor's; None: as constructed).
         """
+        return self._logits(rgb, cable_width_px)[0]
+
+    def _logits(
+        self, rgb: NDArray[np.uint8], cable_width_px: float | None
+    ) -> tuple[NDArray[np.float32], float]:
+        """Logits (:meth:`predict_logits`) and the scale of the pass they come from."""
         a = _check_rgb(rgb)
         h, w = a.shape[:2]
         width = cable_width_px if cable_width_px is not None else self.cable_width_px
         s = self.input_scale(a.shape, width)
         z = self._logits_at(a, s)
         if self.scales == "auto" and width is None:
-            t = float(np.log(self.threshold / (1.0 - self.threshold)))
+            t = float(np.log(self.net_threshold / (1.0 - self.net_threshold)))
             lo, hi = self.train_width_range
             # only "wider than trained?" matters: measure on a mask reduced to ~hi/6 px per px
             f = max(1, int(hi / s / 6.0))
@@ -296,12 +337,13 @@ class Segmenter:
                 s2 = self.input_scale(a.shape, measured / s)
                 if s2 < 0.9 * s:
                     z = np.maximum(z, self._logits_at(a, s2))
-        return z
+                    s = s2  # the wide cable's edges are the second pass's
+        return z, s
 
     def predict_proba(
         self, rgb: NDArray[np.uint8], *, cable_width_px: float | None = None
     ) -> NDArray[np.float32]:
-        """Cable probability per pixel.
+        """Cable probability per pixel (edges refined with ``edges="guided"``).
 
         Args:
             rgb: (H, W, 3) uint8 RGB frame.
@@ -310,14 +352,22 @@ class Segmenter:
         Returns:
             (H, W) float32 in [0, 1].
         """
-        z = self.predict_logits(rgb, cable_width_px=cable_width_px)
+        z, s = self._logits(rgb, cable_width_px)
+        if self.edges is not None:
+            return refine_edges(rgb, z, self.edges.at_scale(s))
         return (1.0 / (1.0 + np.exp(-np.clip(z, -60, 60)))).astype(np.float32)
 
     def predict(
         self, rgb: NDArray[np.uint8], *, cable_width_px: float | None = None
     ) -> NDArray[np.bool_]:
-        """Cable mask of an (H, W, 3) uint8 RGB frame: (H, W) bool."""
-        z = self.predict_logits(rgb, cable_width_px=cable_width_px)
+        """Cable mask of an (H, W, 3) uint8 RGB frame: (H, W) bool.
+
+        ``predict_proba(rgb) > threshold``, computed more cheaply.
+        """
+        z, s = self._logits(rgb, cable_width_px)
+        if self.edges is not None:
+            edges = replace(self.edges.at_scale(s), threshold=self.threshold)
+            return refined_mask(rgb, z, edges)
         t = float(np.log(self.threshold / (1.0 - self.threshold)))
         return z > t
 

@@ -148,6 +148,12 @@ class UNet(nn.Module):
             (B, out_channels, H, W) logits.
         """
         r = self.unshuffle
+        out = self.head(self.features(cells))
+        return F.pixel_shuffle(out, r) if r > 1 else out
+
+    def features(self, cells: torch.Tensor) -> torch.Tensor:
+        """The last decoder level's features, the input of the 1x1 ``head`` (see
+        :meth:`forward_cells`): (B, base, H / unshuffle, W / unshuffle)."""
         h = self.inc(cells)
         skips = [h]
         for down in self.downs:
@@ -158,32 +164,71 @@ class UNet(nn.Module):
             skip = skips.pop()
             h = F.interpolate(h, size=skip.shape[-2:], mode="bilinear", align_corners=False)
             h = up(torch.cat([h, skip], dim=1))
-        out = self.head(h)
-        return F.pixel_shuffle(out, r) if r > 1 else out
+        return h
 
 
-def image_to_cells(rgb: np.ndarray, unshuffle: int) -> torch.Tensor:
+def cell_logits_to_image(net: UNet, feats: torch.Tensor) -> np.ndarray:
+    """(H, W) logits of the first image and output channel from :meth:`UNet.features`.
+
+    The same as ``pixel_shuffle(net.head(feats), r)[0, 0]``, computed as one matrix product
+    on channels-last features and one numpy rearrangement (1 ms cheaper per 640x480 frame on
+    one thread than the 1x1 convolution and torch's pixel shuffle).
+    """
+    r = int(net.unshuffle)
+    _, c, h, w = feats.shape
+    weight = net.head.weight[: r * r, :, 0, 0]  # output channel 0: sub-pixels (i, j)
+    rows = feats[0].permute(1, 2, 0).reshape(h * w, c)
+    z = torch.addmm(net.head.bias[: r * r], rows, weight.t()).numpy()
+    return z.reshape(h, w, r, r).transpose(0, 2, 1, 3).reshape(h * r, w * r)
+
+
+CELL_ORDERS = ("cij", "ijc")
+"""Channel order of a cell: ``cij`` is ``pixel_unshuffle``'s (colour, row, column), the order
+:meth:`UNet.forward_cells` takes; ``ijc`` (row, column, colour) keeps each row of a cell's
+pixels contiguous and is cheaper to build, for a net from :func:`pixel_major_stem`."""
+
+
+def image_to_cells(rgb: np.ndarray, unshuffle: int, order: str = "cij") -> torch.Tensor:
     """(1, 3 r^2, H/r, W/r) float input of :meth:`UNet.forward_cells` from a uint8 frame.
 
-    Equal to ``pixel_unshuffle(x - 0.5, r)`` for ``x`` the frame as floats in [0, 1], but built
-    with one numpy rearrangement of the uint8 pixels and one table lookup, as a channels-last
-    tensor (torch's own ``pixel_unshuffle`` and the subtraction cost several milliseconds per
-    640x480 frame on one thread).
+    With ``order="cij"`` equal to ``pixel_unshuffle(x - 0.5, r)`` for ``x`` the frame as
+    floats in [0, 1], but built with one numpy rearrangement of the uint8 pixels and one
+    in-place scaling, as a channels-last tensor (torch's own ``pixel_unshuffle`` and the
+    subtraction cost several milliseconds per 640x480 frame on one thread). ``"ijc"``: the
+    same values with each cell's channels in (row, column, colour) order, 0.8 ms cheaper
+    again at 640x480 (see :data:`CELL_ORDERS`).
 
     Args:
         rgb: (H, W, 3) uint8 RGB, H and W multiples of ``unshuffle``.
         unshuffle: the net's space-to-depth factor r.
+        order: ``"cij"`` or ``"ijc"``.
     """
     h, w, c = rgb.shape
     r = int(unshuffle)
-    # channel order of pixel_unshuffle: (c, i, j) for the sub-pixel at row i, column j
-    cells = (
-        rgb.reshape(h // r, r, w // r, r, c).transpose(0, 2, 4, 1, 3).reshape(h // r, w // r, -1)
-    )
-    return torch.from_numpy(_CENTRED[cells]).permute(2, 0, 1)[None]
+    if order == "ijc":
+        view = rgb.reshape(h // r, r, w // r, r * c).transpose(0, 2, 1, 3)
+    elif order == "cij":
+        view = rgb.reshape(h // r, r, w // r, r, c).transpose(0, 2, 4, 1, 3)
+    else:
+        raise ValueError(f"order must be one of {CELL_ORDERS}, got {order!r}")
+    cells = view.astype(np.float32, order="C").reshape(h // r, w // r, -1)
+    cells *= np.float32(1.0 / 255.0)
+    cells -= np.float32(0.5)
+    return torch.from_numpy(cells).permute(2, 0, 1)[None]
 
 
-_CENTRED = (np.arange(256, dtype=np.float32) / 255.0 - 0.5).astype(np.float32)
+def pixel_major_stem(model: UNet) -> UNet:
+    """``model`` with its first convolution's inputs reordered to take ``"ijc"`` cells.
+
+    The returned net (``model`` itself, changed in place) computes on
+    ``image_to_cells(rgb, r, "ijc")`` exactly what ``model`` computed on the ``"cij"`` cells.
+    """
+    r, c = int(model.unshuffle), int(model.in_channels)
+    perm = [ch * r * r + i * r + j for i in range(r) for j in range(r) for ch in range(c)]
+    conv = model.inc[0]
+    with torch.no_grad():
+        conv.weight.copy_(conv.weight[:, perm].clone())
+    return model
 
 
 def build_unet(config: dict[str, Any]) -> UNet:

@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import replace
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -348,6 +349,21 @@ def repeats(action: PrimitiveAction, failed: Sequence[PrimitiveAction]) -> bool:
     )
 
 
+def with_pick_at(
+    action: PrimitiveAction, inp: PrimitiveInput, node: int, **changes: Any
+) -> PrimitiveAction:
+    """``action`` with its pick moved onto estimated node ``node`` (position and gripper yaw
+    there); ``changes`` are further fields to replace (``place_xy``, ``info``)."""
+    j = int(node)
+    return replace(
+        action,
+        pick_xy=(float(inp.nodes[j, 0]), float(inp.nodes[j, 1])),
+        pick_yaw=pick_yaw_at(inp.nodes, j),
+        pick_node=j,
+        **changes,
+    )
+
+
 def vary_action(action: PrimitiveAction, inp: PrimitiveInput, attempt: int) -> PrimitiveAction:
     """A variation of an action that already failed on the same step (``attempt`` >= 1).
 
@@ -374,11 +390,4 @@ def vary_action(action: PrimitiveAction, inp: PrimitiveInput, attempt: int) -> P
             "place_scale": RETRY_PLACE_SCALES[k],
         },
     }
-    return replace(
-        action,
-        pick_xy=(float(inp.nodes[j, 0]), float(inp.nodes[j, 1])),
-        pick_yaw=pick_yaw_at(inp.nodes, j),
-        pick_node=j,
-        place_xy=(float(place[0]), float(place[1])),
-        info=info,
-    )
+    return with_pick_at(action, inp, j, place_xy=(float(place[0]), float(place[1])), info=info)

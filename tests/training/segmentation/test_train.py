@@ -100,7 +100,7 @@ def test_segmenter_from_exported_weights(run4, data_dir) -> None:
     mask, proba = seg.predict(rgb), seg.predict_proba(rgb)
     assert mask.shape == rgb.shape[:2] and mask.dtype == bool
     assert proba.dtype == np.float32 and 0.0 <= proba.min() and proba.max() <= 1.0
-    assert np.array_equal(mask, proba > 0.5) or np.mean(mask != (proba > 0.5)) < 1e-3
+    assert np.array_equal(mask, proba > seg.threshold)
     ck = Segmenter.from_checkpoint(rep.checkpoint_path)
     # the export stores float16 weights: the checkpoint's float32 net agrees to rounding
     assert json.loads(rep.config_path.read_text())["weights_dtype"] == "float16"
