@@ -104,3 +104,26 @@ def test_video_gives_a_mask_per_frame_and_an_overlay_video(tmp_path):
     assert sorted(p.name for p in (out / "masks").iterdir()) == ["rec_000000.png", "rec_000002.png"]
     assert (out / "rec_overlay.mp4").stat().st_size > 0
     assert main(["segment", str(video), "--gt", str(tmp_path), "--out", str(out)]) == 2
+
+
+def test_a_bad_image_in_a_folder_is_skipped_and_named_not_fatal(tmp_path):
+    img, gt = tmp_path / "img", tmp_path / "gt"
+    img.mkdir()
+    gt.mkdir()
+    for i in range(2):
+        rgb, mask = synthetic_frame(np.random.default_rng(i), (96, 128))
+        write_rgb(img / f"p{i}.png", rgb)
+        write_mask(gt / f"p{i}.png", mask)
+    (img / "broken.jpg").write_bytes(b"\xff\xd8\xff\xe0 not a jpeg")
+    write_mask(gt / "p1.png", np.zeros((40, 50), bool))  # p1's mask does not match its image
+    out = tmp_path / "out"
+    assert main(["segment", str(img), "--gt", str(gt), "--out", str(out)]) == 1
+    report = json.loads((out / "metrics.json").read_text())
+    assert report["images"] == 1 and [r["image"] for r in report["per_image"]] == ["p0.png"]
+    assert sorted(s["image"] for s in report["skipped"]) == ["broken.jpg", "p1.png"]
+    assert (
+        "differ in size" in next(s for s in report["skipped"] if s["image"] == "p1.png")["reason"]
+    )
+    assert (out / "masks" / "p0.png").is_file()
+    # one file alone still fails with its reason
+    assert main(["segment", str(img / "broken.jpg"), "--out", str(tmp_path / "o")]) == 2

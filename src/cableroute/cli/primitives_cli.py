@@ -3,8 +3,8 @@
 
 Examples::
 
-    cableroute annotate --out data/prim --seeds 0:300 --workers 2
-    cableroute annotate --out data/prim --seeds 0:300 --ray-address auto     # on a Ray cluster
+    cableroute annotate --out data/prim --seeds 10000:10300 --workers 2
+    cableroute annotate --out data/prim --seeds 10000:10300 --ray-address auto  # on a Ray cluster
     cableroute annotate --out data/prim-h --seeds 2100000:2100400 --distribution mixed
     # DAgger: the trained heatmap visits the states, the search labels them
     cableroute annotate --out data/prim-dagger --seeds 2000:2300 --visit-policy heatmap \
@@ -12,7 +12,10 @@ Examples::
     cableroute train primitives data/prim --model heatmap --epochs 40 --out runs/heatmap
     cableroute train primitives data/prim --model both --epochs 40 --out runs/prim --install
 
-``annotate`` is resumable: seeds whose ``seed-<n>.json`` is in the folder are skipped.
+``annotate`` is resumable: seeds whose ``seed-<n>.json`` is in the folder are skipped. It
+refuses the ``hard`` suite's seeds, warns about the ``random`` benchmark's (0-199,
+:mod:`cableroute.scenario.seeds`), and exits with status 1 when a seed failed (the first
+reasons are printed; every one is in its ``seed-<n>.json``).
 ``train primitives`` resumes from ``<out>/<model>/checkpoint.pt``; ``--install`` copies the
 final ``<model>.pt`` / ``<model>.json`` into the package's ``cableroute/weights/``.
 """
@@ -51,7 +54,12 @@ def _seed_range(text: str) -> range:
 def add_annotate_arguments(p: argparse.ArgumentParser) -> None:
     """Options of ``cableroute annotate``."""
     p.add_argument("--out", required=True, help="dataset folder (created; resumed if it exists)")
-    p.add_argument("--seeds", default="0:100", help="annotator seeds: N (0..N-1) or START:END")
+    p.add_argument(
+        "--seeds",
+        default="10000:10100",
+        help="annotator seeds: N (0..N-1) or START:END (default 10000:10100; 0-199 are the "
+        "random benchmark's scenarios, 1000000-1999999 the held-out hard suite's)",
+    )
     p.add_argument(
         "--workers", type=argtypes.positive, default=2, help="local worker processes (default 2)"
     )
@@ -112,10 +120,19 @@ def _fraction_range(text: str) -> tuple[float, float]:
 
 def run_annotate(args: argparse.Namespace) -> int:
     """Run ``cableroute annotate``."""
+    from cableroute.scenario.seeds import random_benchmark_overlap
     from cableroute.training.primitives.annotator import AnnotatorConfig, generate_dataset
 
     seeds = _seed_range(args.seeds)
     fractions = _fraction_range(args.route_fraction)
+    shared = random_benchmark_overlap(seeds)
+    if shared:
+        print(
+            f"warning: {len(shared)} of these seeds ({shared[0]}..{shared[-1]}) are scenarios of the "
+            "random benchmark (gen:0-199); a policy trained on them is not measured there on "
+            "unseen scenarios. Seeds from 10000 up are free.",
+            file=sys.stderr,
+        )
     if args.visit_weights and not Path(args.visit_weights).is_dir():
         raise CableRouteError(f"--visit-weights {args.visit_weights}: no such folder")
     if args.visit_policy != "rule":
@@ -142,12 +159,17 @@ def run_annotate(args: argparse.Namespace) -> int:
         progress=not args.no_progress,
     )
     files = sum(len(r["files"]) for r in res)
-    errors = sum(bool(r["error"]) for r in res)
+    failed = [r for r in res if r["error"]]
     print(
-        f"annotated {len(res)} seeds ({files} demonstrations, {errors} errors) in "
+        f"annotated {len(res)} seeds ({files} demonstrations, {len(failed)} errors) in "
         f"{time.perf_counter() - t0:.0f} s -> {args.out}"
     )
-    return 0
+    for r in failed[:3]:
+        reason = str(r["error"]).strip().splitlines()[0]
+        print(f"seed {r['seed']}: {reason}", file=sys.stderr)
+    if len(failed) > 3:
+        print(f"... and {len(failed) - 3} more (each seed-<n>.json has its error)", file=sys.stderr)
+    return 1 if failed else 0
 
 
 def add_train_arguments(p: argparse.ArgumentParser) -> None:

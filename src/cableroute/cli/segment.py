@@ -6,7 +6,9 @@ same-named masks, JPEG or PNG, 0/255 or 0/1) it prints a table of IoU, precision
 and F1 per image and pooled over all of them, and writes ``OUT/metrics.csv`` and
 ``OUT/metrics.json``. A folder that holds ``images/`` and ``masks/`` is scored against its
 own masks. Overlays with ground truth show hits green, false detections red and misses
-blue; without, the predicted cable magenta.
+blue; without, the predicted cable magenta. In a folder, an image that cannot be read (or
+whose mask does not match it) is skipped and named, the others are done, and the exit status
+is 1 (``metrics.json`` lists the skipped ones under ``skipped``).
 
 Examples::
 
@@ -190,44 +192,64 @@ def run(args: argparse.Namespace) -> int:
 
     rows: list[dict[str, Any]] = []
     missing: list[str] = []
+    skipped: list[dict[str, str]] = []
     times: list[float] = []
     for path in tqdm(files, desc="segmenting", unit="image", disable=len(files) < 2):
-        rgb = read_rgb(path)
-        mpath = out / "masks" / f"{path.stem}.png"
-        if args.resume and mpath.is_file():
-            pred = read_mask(mpath)
-        else:
-            t0 = time.perf_counter()
-            pred = seg.predict(rgb)
-            times.append(time.perf_counter() - t0)
-            write_mask(mpath, pred)
-        truth = None
-        if gt is not None:
-            gpath = find_mask(gt, path)
-            if gpath is None:
-                missing.append(path.name)
+        try:
+            rgb = read_rgb(path)
+            mpath = out / "masks" / f"{path.stem}.png"
+            if args.resume and mpath.is_file():
+                pred = read_mask(mpath)
             else:
-                truth = read_mask(gpath)
-                if truth.shape != pred.shape:
-                    raise PerceptionError(
-                        f"{gpath}: mask {truth.shape} and image {pred.shape} differ in size"
-                    )
-                rows.append({"image": path.name, **mask_counts(pred, truth).as_dict()})
+                t0 = time.perf_counter()
+                pred = seg.predict(rgb)
+                times.append(time.perf_counter() - t0)
+                write_mask(mpath, pred)
+            truth = None
+            if gt is not None:
+                gpath = find_mask(gt, path)
+                if gpath is None:
+                    missing.append(path.name)
+                else:
+                    truth = read_mask(gpath)
+                    if truth.shape != pred.shape:
+                        raise PerceptionError(
+                            f"{gpath}: mask {truth.shape} and image {pred.shape} differ in size"
+                        )
+        except PerceptionError as exc:
+            if len(files) == 1:
+                raise
+            # one bad file must not cost the others: skipped, named, and the exit status says so
+            skipped.append({"image": path.name, "reason": str(exc)})
+            tqdm.write(f"skipped {path.name}: {exc}", file=sys.stderr)
+            continue
+        if truth is not None:
+            rows.append({"image": path.name, **mask_counts(pred, truth).as_dict()})
         if not args.no_overlays:
             write_rgb(
                 out / "overlays" / f"{path.stem}.jpg", _overlay(rgb, pred, truth), jpeg_quality=90
             )
     speed = f", {1000 * float(np.median(times)):.0f} ms per image" if times else ""
-    print(f"{len(files)} images -> {out}{speed}", file=sys.stderr)
+    done = len(files) - len(skipped)
+    print(f"{done} images -> {out}{speed}", file=sys.stderr)
+    status = 0
+    if skipped:
+        status = 1
+        print(
+            f"{len(skipped)} of {len(files)} images skipped (e.g. {skipped[0]['image']}: "
+            f"{skipped[0]['reason']})" + ("; listed in metrics.json" if gt is not None else ""),
+            file=sys.stderr,
+        )
     if gt is None:
-        return 0
+        return status
     if missing:
         print(
             f"no ground truth for {len(missing)} images (e.g. {missing[0]}); not scored",
             file=sys.stderr,
         )
     if not rows:
-        raise PerceptionError(f"no image in {args.input} has a same-named mask in {gt}")
+        why = f" ({len(skipped)} skipped)" if skipped else ""
+        raise PerceptionError(f"no image in {args.input} has a same-named mask in {gt}{why}")
     from cableroute.evaluation.seg_metrics import MaskCounts
 
     counts = [MaskCounts(r["tp"], r["fp"], r["fn"]) for r in rows]
@@ -270,9 +292,10 @@ def run(args: argparse.Namespace) -> int:
             "threshold": seg.threshold,
         },
         "images": len(rows),
+        "skipped": skipped,
         "pooled": total.as_dict(),
         "mean": mean,
         "per_image": rows,
     }
     (out / "metrics.json").write_text(json.dumps(report, indent=2) + "\n")
-    return 0
+    return status

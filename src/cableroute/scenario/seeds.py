@@ -12,11 +12,15 @@ first and refuses such seeds.
   seeds lie below the range, the training pipeline's from 2000000 on
   (``cableroute.training.pipeline.TRAIN_SEED_BASE``).
 
-The ``random`` suite (``gen:<seed>``, seeds 0, 1, ...) is *not* disjoint from training: it is
-kept as it was, for comparison, and measures the training distribution.
+The ``random`` suite (``gen:<seed>``, seeds 0, 1, ...) is *not* held out: it is kept as it
+was, for comparison, and measures the training distribution. Its scenarios as the README
+measures them (:data:`RANDOM_BENCHMARK_SEEDS`) were never annotated for the shipped weights,
+and ``cableroute annotate`` warns when asked for them.
 """
 
 from __future__ import annotations
+
+from collections.abc import Iterable
 
 HARD_SEED_BASE = 1_000_000
 """First seed of the ``hard`` suite."""
@@ -28,6 +32,17 @@ EVALUATION_SEED_RANGES: dict[str, range] = {
     "hard": range(HARD_SEED_BASE, HARD_SEED_BASE + HARD_SEED_SPAN),
 }
 """Seed ranges held out for evaluation, by suite."""
+
+
+RANDOM_BENCHMARK_SEEDS = range(0, 200)
+"""Generator seeds of the ``random`` suite's 200 scenarios in the README's results (``gen:0`` to
+``gen:199``): free for training, but a policy trained on them is no longer measured there on
+scenarios it has not seen."""
+
+
+def random_benchmark_overlap(seeds: Iterable[int]) -> list[int]:
+    """The seeds among ``seeds`` that are scenarios of the README's ``random`` benchmark."""
+    return [int(s) for s in seeds if int(s) in RANDOM_BENCHMARK_SEEDS]
 
 
 def hard_seed(index: int) -> int:
@@ -46,6 +61,8 @@ __all__ = [
     "EVALUATION_SEED_RANGES",
     "HARD_SEED_BASE",
     "HARD_SEED_SPAN",
+    "RANDOM_BENCHMARK_SEEDS",
     "hard_seed",
     "is_evaluation_seed",
+    "random_benchmark_overlap",
 ]
