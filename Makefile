@@ -27,7 +27,7 @@ bench: setup
 # The README's results: every suite with the three methods into out/results (resumable: run
 # again after an interruption), archived into docs/results (gzipped records + eval_info.json),
 # then the summary table written into README.md (a partial re-measurement archived beside the
-# suites, such as docs/results/hard-heatmap, is superseded and removed). About 3 h on 2 cores (the heatmap alone: table1 2 min, table2 4, random 17, hard 46); a smaller run:
+# suites, e.g. one policy's, is superseded and removed). About 3 h on 2 cores (the heatmap alone: table1 2 min, table2 4, random 17, hard 46); a smaller run:
 # `make results RANDOM_COUNT=60 HARD_COUNT=60` (raise the counts later: finished trials are kept).
 RUNS := out/results
 SUITES := table1 table2 random hard
