@@ -130,7 +130,7 @@ def run_annotate(args: argparse.Namespace) -> int:
         print(
             f"warning: {len(shared)} of these seeds ({shared[0]}..{shared[-1]}) are scenarios of the "
             "random benchmark (gen:0-199); a policy trained on them is not measured there on "
-            "unseen scenarios. Seeds from 10000 up are free.",
+            "unseen scenarios. Seeds 10000-999999 and from 2000000 up are free.",
             file=sys.stderr,
         )
     if args.visit_weights and not Path(args.visit_weights).is_dir():
