@@ -309,6 +309,10 @@ def test_a_failed_trial_counts_under_its_deciding_step():
     assert outcome(rec("B", ["B", "A"])) == "A"
     assert outcome(rec("C", ["C", None, "B"])) == "B"
     assert outcome(rec("D", [])) == "D"  # no steps kept: the stored mode
+    # an episode that stopped on an error after a failed step: other, as its record says
+    errored = rec(None, ["C", None])
+    errored["record"]["error"] = "SimulationError: simulation unstable"
+    assert outcome(errored) == "other"
 
 
 def test_tables_say_when_trials_ran_with_force_limited_arms():

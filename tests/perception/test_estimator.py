@@ -122,3 +122,56 @@ def test_a_mask_of_a_small_part_of_the_cable_is_refused(rendered):
     # the full mask on the same frame passes
     full = make_estimator(world).update(frame)
     assert not full.lost and full.length_coverage == pytest.approx(1.0, abs=0.1)
+
+
+class _SpillsOntoThePost:
+    """The colour filter's cable mask plus every pixel of the post (a mask that spills over)."""
+
+    def __init__(self, world, frame) -> None:
+        from cableroute.core.camera_model import project_to_image
+
+        p = world.scenario.fixture_points()[0]
+        ring = np.linspace(0.0, 2.0 * np.pi, 24, endpoint=False)
+        heights = np.linspace(0.0, p.height, 12)
+        surface = np.array(
+            [
+                [p.position[0] + r * np.cos(a), p.position[1] + r * np.sin(a), z]
+                for a in ring
+                for z in heights
+                for r in (0.0, 0.5 * p.radius, p.radius)
+            ]
+        )
+        u, v, _ = project_to_image(surface, frame.intrinsics, frame.pose)
+        self.region = np.zeros(frame.rgb.shape[:2], dtype=bool)
+        for du in (-1, 0, 1):
+            for dv in (-1, 0, 1):
+                cols = np.clip(np.rint(u).astype(int) + du, 0, frame.rgb.shape[1] - 1)
+                rows = np.clip(np.rint(v).astype(int) + dv, 0, frame.rgb.shape[0] - 1)
+                self.region[rows, cols] = True
+        self.inner = ColorFilterSegmenter()
+
+    def predict(self, rgb):
+        return self.inner.predict(rgb) | self.region
+
+
+def test_mask_points_on_a_known_post_are_dropped(rendered):
+    world, cam = rendered
+    frame = cam.capture()
+    sc = world.scenario
+    p = sc.fixture_points()[0]
+
+    def on_post(points):
+        r = np.linalg.norm(points[:, :2] - np.asarray(p.position), axis=1)
+        return int(np.count_nonzero((r < p.radius + 0.006) & (points[:, 2] > 0.02)))
+
+    plain = make_estimator(world)
+    plain.segmenter = _SpillsOntoThePost(world, frame)
+    with_posts = make_estimator(world)
+    with_posts.posts = sc.post_cylinders()
+    with_posts.segmenter = plain.segmenter
+    spilled = on_post(plain.points_from_frame(frame)[0])
+    # what is left is the depth noise's tail above the post's top (sigma ~5 mm at 1 m), where
+    # a cable resting on the post would be
+    assert spilled > 50 and on_post(with_posts.points_from_frame(frame)[0]) < 0.15 * spilled
+    est = with_posts.update(frame)
+    assert not est.lost and est.length_coverage == pytest.approx(1.0, abs=0.1)

@@ -12,6 +12,7 @@ from cableroute.core.errors import PerceptionError
 from cableroute.perception.pointcloud import (
     depth_to_points,
     distances_to_chain,
+    post_points_filter,
     table_points_filter,
     voxel_downsample,
     voxel_labels,
@@ -154,6 +155,25 @@ def test_table_points_filter() -> None:
     pts = np.array([[0, 0, -0.02], [0, 0, 0.0], [0, 0, 0.01], [0, 0, 0.3]])
     out = table_points_filter(pts, -0.005, 0.05)
     np.testing.assert_allclose(out[:, 2], [0.0, 0.01])
+
+
+def test_post_points_filter_drops_the_post_body_only() -> None:
+    post = np.array([[0.1, 0.2, 0.01, 0.05]])  # x, y, radius, height
+    rc = 0.004
+    pts = np.array(
+        [
+            [0.1, 0.2, 0.05],  # the post's top
+            [0.113, 0.2, 0.03],  # its side (3 mm beyond the surface)
+            [0.1, 0.2, 0.062],  # a cable resting on the top
+            [0.112, 0.2, 0.008],  # a cable lying against its foot
+            [0.2, 0.2, 0.03],  # a lifted cable away from the post
+        ]
+    )
+    out = post_points_filter(pts, post, rc)
+    np.testing.assert_allclose(out, pts[2:])
+    np.testing.assert_allclose(post_points_filter(pts, np.zeros((0, 4)), rc), pts)
+    with pytest.raises(PerceptionError):
+        post_points_filter(pts[:, :2], post, rc)
 
 
 def test_distances_to_chain_brute_force() -> None:

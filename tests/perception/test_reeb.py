@@ -72,6 +72,24 @@ def test_bridges_a_gripper_sized_gap() -> None:
     check_chain(r.nodes, line, tol=0.01)
 
 
+def test_bridges_a_gap_behind_a_post_whose_side_the_mask_covers() -> None:
+    # A post hides 3 cm of the cable from an oblique camera, and the mask spills onto the
+    # post's side there: the strand beyond the gap begins with a column of points climbing the
+    # post. Strand directions are taken in the table plane, so the climb does not turn that
+    # strand's end upward and the gap is still bridged.
+    rng = np.random.default_rng(4)
+    line = s_curve(0.8, amplitude=8.0)
+    pts = sample_tube(line, 2000, rng)
+    gap = line[250]
+    pts = pts[np.linalg.norm(pts[:, :2] - gap[:2], axis=1) > 0.015]
+    beyond = line[265]
+    column = beyond + np.c_[rng.normal(0, 0.002, (60, 2)), rng.uniform(0.01, 0.05, 60)]
+    r = initialize_chain(np.vstack([pts, column]), line[0], expected_length=0.8)
+    assert r.ok, r.message
+    assert r.gaps_bridged >= 1
+    assert r.length == pytest.approx(0.8, abs=0.1)
+
+
 def test_planar_points() -> None:
     rng = np.random.default_rng(3)
     line = s_curve(0.8)[:, :2]

@@ -151,6 +151,8 @@ def outcome(row: dict[str, Any]) -> str:
     if rec.get("success"):
         return "success"
     mode = rec.get("failure_mode")
+    if rec.get("error") and mode is None:
+        return "other"  # stopped on an error (the executor gives A to an over-stretched cable)
     steps = rec.get("steps") or []
     i = decisive_index([s.get("failure_mode") for s in steps])
     if i is not None:  # older records kept the first failed step's mode (docs/decisions.md)

@@ -21,7 +21,12 @@ from numpy.typing import NDArray
 
 from cableroute.core.errors import PerceptionError
 from cableroute.core.interfaces import MaskPredictor
-from cableroute.perception.pointcloud import depth_to_points, table_points_filter, voxel_downsample
+from cableroute.perception.pointcloud import (
+    depth_to_points,
+    post_points_filter,
+    table_points_filter,
+    voxel_downsample,
+)
 from cableroute.perception.tracker import CableTracker
 from cableroute.perception.view import CameraView
 
@@ -87,6 +92,8 @@ class CableStateEstimator:
         cable_length: known cable length, m.
         cable_radius: cable radius, m (sets the centre-line height and confidence flags).
         fixtures: (K, 2) fixture points, table frame, m (for the spatial state), or None.
+        posts: (K, 4) post cylinders ``x, y, radius, height``, table frame, m, or None: mask
+            points on a post's top or side are dropped (:func:`post_points_filter`).
         segmenter: mask predictor (default: the shipped U-Net, else the colour filter).
         n_nodes: N.
         voxel: down-sampling voxel of the point cloud, m.
@@ -101,6 +108,7 @@ class CableStateEstimator:
         *,
         cable_radius: float = 0.006,
         fixtures: NDArray[np.floating] | None = None,
+        posts: NDArray[np.floating] | None = None,
         segmenter: MaskPredictor | None = None,
         n_nodes: int = 50,
         voxel: float = 0.004,
@@ -115,6 +123,7 @@ class CableStateEstimator:
         self.fixtures = (
             None if fixtures is None else np.asarray(fixtures, dtype=float).reshape(-1, 2)
         )
+        self.posts = None if posts is None else np.asarray(posts, dtype=float).reshape(-1, 4)
         self.cable_radius = cable_radius
         self.cable_length = float(cable_length)
         self.voxel = voxel
@@ -147,6 +156,8 @@ class CableStateEstimator:
             return np.zeros((0, 3)), pixels
         pts = depth_to_points(depth.astype(np.float32), mask, frame.intrinsics, frame.pose)
         pts = table_points_filter(pts, -0.01, self.max_height)
+        if self.posts is not None:
+            pts = post_points_filter(pts, self.posts, self.cable_radius)
         if len(pts) == 0:
             return pts, pixels
         return voxel_downsample(pts, self.voxel), pixels
@@ -194,6 +205,7 @@ class CameraStateSource:
         camera: anything with ``capture() -> RGBDFrame``.
         fixed_end, cable_length, cable_radius: the known cable facts.
         robots: optional robots; a holding robot anchors the nearest node at its grasp point.
+        posts: (K, 4) post cylinders (see :class:`CableStateEstimator`), or None.
         estimator: a prepared estimator (default: built from the arguments).
     """
 
@@ -207,12 +219,13 @@ class CameraStateSource:
         cable_length: float,
         cable_radius: float = 0.006,
         robots: Sequence[Any] = (),
+        posts: NDArray[np.floating] | None = None,
         estimator: CableStateEstimator | None = None,
     ):
         self.camera = camera
         self.robots = tuple(robots)
         self.estimator = estimator or CableStateEstimator(
-            fixed_end, cable_length, cable_radius=cable_radius
+            fixed_end, cable_length, cable_radius=cable_radius, posts=posts
         )
         self.cable_radius = cable_radius
         self.last: Estimate | None = None

@@ -1,4 +1,5 @@
-"""Cable point clouds: back-projection of a masked depth image, voxel downsampling, table filter.
+"""Cable point clouds: back-projection of a masked depth image, voxel downsampling, table and
+post filters.
 
 Back-projection is distortion-aware: the masked pixels of the raw image are undistorted (not the
 whole image), so depth values are never resampled across the cable's edges.
@@ -187,6 +188,45 @@ def table_points_filter(
         raise PerceptionError(f"need z_min <= z_max, got {z_min} > {z_max}")
     z = pts[:, 2]
     return pts[(z >= z_min) & (z <= z_max)]
+
+
+def post_points_filter(
+    points: NDArray[np.floating],
+    posts: NDArray[np.floating],
+    cable_radius: float,
+    *,
+    margin: float = 0.006,
+) -> NDArray[np.float64]:
+    """Drop the points that lie on a known post's body rather than on the cable.
+
+    Where the cable runs behind a post (seen from an oblique camera) the mask covers the post's
+    top and side as well, so the masked depth there measures the post. A point within
+    ``margin`` of a post's surface (horizontally), higher than a cable lying on the table
+    (``2 * cable_radius + 5 mm``) and lower than a cable resting on the post's top
+    (``height + cable_radius``) cannot be on the cable; points above a post's top (a cable
+    resting on it) and at table level (a cable touching its foot) are kept.
+
+    Args:
+        points: (M, 3) table frame, m.
+        posts: (K, 4) posts as ``x, y, radius, height``, table frame, m (K may be 0).
+        cable_radius: m.
+        margin: m beyond the post's surface that still counts as the post (the depth's
+            mixed pixels at its silhouette, calibration error).
+
+    Returns:
+        (M', 3) points.
+    """
+    pts = _check_points(points)
+    if pts.shape[1] != 3:
+        raise PerceptionError(f"post_points_filter needs (M, 3) points, got {pts.shape}")
+    cyl = np.asarray(posts, dtype=np.float64).reshape(-1, 4)
+    if len(cyl) == 0 or len(pts) == 0:
+        return pts
+    dist = np.linalg.norm(pts[:, None, :2] - cyl[None, :, :2], axis=2)  # (M, K)
+    z = pts[:, 2:3]
+    on_post = (dist < cyl[:, 2] + margin) & (z > 2.0 * cable_radius + 0.005)
+    on_post &= z < cyl[:, 3] + cable_radius
+    return pts[~np.any(on_post, axis=1)]
 
 
 def distances_to_chain(

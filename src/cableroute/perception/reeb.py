@@ -10,7 +10,10 @@ The chain of nodes is built in five steps:
    occluder, outlier blobs) are joined by a minimum spanning tree over bridges of at most
    ``max_gap`` between *strand ends* (the clusters near the two extremities of each component,
    found by a double sweep over its spanning tree) that leave each end within
-   ``max_bridge_angle_deg`` of the strand's outward direction. An MST adds the shortest bridges
+   ``max_bridge_angle_deg`` of the strand's outward direction, both taken in the table plane
+   (x, y): where the mask spills onto a post that hides the cable, the strand's end climbs
+   the post's side, and a 3-D direction would point up, away from the cable's continuation.
+   An MST adds the shortest bridges
    and never a loop; the end/direction test keeps a gap from being bridged sideways to a
    parallel strand of the same cable. Bridges never merge into a coarse node (step 3), so each
    bridged gap is an edge of the Reeb graph whose length the path search pays for. Given the
@@ -142,7 +145,8 @@ def _strand_ends(
     cluster from a seed, then farthest from that); the clusters within ``end_radius`` of a tip
     along the tree form its end. The outward direction points from the centroid of the
     component's clusters within ``direction_length`` (Euclidean) of the end's centroid to that
-    centroid; blobs too compact for a direction get none (zero vector).
+    centroid, in the table plane (the first two coordinates); blobs too compact for a
+    direction get none (zero vector).
     """
     n_comp = int(comp.max()) + 1
     _, seeds = np.unique(comp, return_index=True)  # first cluster of each component
@@ -159,7 +163,8 @@ def _strand_ends(
     d1, tip2 = farthest(tip1)
     d2, _ = farthest(tip2)
     is_end = (d1 <= end_radius) | (d2 <= end_radius)
-    direction = np.zeros_like(centres)
+    plane = centres[:, :2]
+    direction = np.zeros_like(plane)
     ctree = cKDTree(centres)
     for d, other in ((d1, d2), (d2, d1)):
         mine = (d <= end_radius) & (d <= other)
@@ -168,7 +173,7 @@ def _strand_ends(
             tip = centres[sel].mean(axis=0)
             near = np.asarray(ctree.query_ball_point(tip, direction_length), dtype=np.intp)
             near = near[comp[near] == c]
-            out = tip - centres[near].mean(axis=0)
+            out = plane[sel].mean(axis=0) - plane[near].mean(axis=0)
             norm = float(np.linalg.norm(out))
             if norm > 0.25 * direction_length:  # long enough to have a direction
                 direction[sel] = out / norm
@@ -186,8 +191,9 @@ def _bridge_components(
 ) -> tuple[NDArray[np.intp], int]:
     """Bridge occlusion gaps: join components by their shortest end-to-end links (<= max_gap,
     or <= max_hidden_gap where ``view`` shows something in front of the whole link) that leave
-    each end within ``max_bridge_angle`` of its outward direction, as an MST over components
-    (so bridging never adds a loop and never links the middle of a strand)."""
+    each end within ``max_bridge_angle`` of its outward direction (in the table plane), as an
+    MST over components (so bridging never adds a loop and never links the middle of a
+    strand)."""
     n = centres.shape[0]
     lengths = np.linalg.norm(centres[edges[:, 0]] - centres[edges[:, 1]], axis=1)
     graph = coo_matrix((np.maximum(lengths, 1e-9), (edges[:, 0], edges[:, 1])), shape=(n, n))
@@ -208,6 +214,8 @@ def _bridge_components(
         return edges, 0
     vec = centres[cand[:, 1]] - centres[cand[:, 0]]
     dist = np.linalg.norm(vec, axis=1)
+    flat = vec[:, :2]
+    flat_dist = np.linalg.norm(flat, axis=1)
     # a gap the view shows hidden (behind an arm) may be longer and bend out of line
     hidden = np.zeros(len(cand), dtype=bool)
     if view is not None:
@@ -215,7 +223,7 @@ def _bridge_components(
             [segment_hidden(view, centres[a], centres[b]) >= HIDDEN_FRACTION for a, b in cand],
             dtype=bool,
         )
-    unit = vec / np.maximum(dist, 1e-12)[:, None]
+    unit = flat / np.maximum(flat_dist, 1e-12)[:, None]
     cos_max = np.cos(max_bridge_angle)
     # a zero outward direction (isolated cluster) accepts any bridge
     ok_a = (np.einsum("kd,kd->k", unit, outward[cand[:, 0]]) >= cos_max) | ~np.any(

@@ -35,12 +35,14 @@ FORMAT_VERSION = 1
 def estimator_for(
     scenario: Scenario, segmenter: MaskPredictor | None = None
 ) -> CableStateEstimator:
-    """The estimator of a scenario: its fixed end, cable length and radius, fixture points."""
+    """The estimator of a scenario: its fixed end, cable length and radius, fixture points and
+    post cylinders."""
     return CableStateEstimator(
         scenario.fixed_end[:2],
         scenario.cable.length,
         cable_radius=scenario.cable.radius,
         fixtures=scenario.fixture_positions(),
+        posts=scenario.post_cylinders(),
         segmenter=segmenter,
     )
 

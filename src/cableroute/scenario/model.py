@@ -191,6 +191,11 @@ class Scenario:
         """(K, 2) post positions in spatial-state order, table frame, m."""
         return np.array([p.position for p in self.fixture_points()], dtype=float).reshape(-1, 2)
 
+    def post_cylinders(self) -> NDArray[np.float64]:
+        """(K, 4) posts in spatial-state order as ``x, y, radius, height``, table frame, m."""
+        rows = [(*p.position, p.radius, p.height) for p in self.fixture_points()]
+        return np.array(rows, dtype=float).reshape(-1, 4)
+
     def goal_signs(self) -> NDArray[np.int8]:
         """(K,) goal signs in spatial-state order."""
         return np.array([p.goal for p in self.fixture_points()], dtype=np.int8)

@@ -126,6 +126,7 @@ class RoutingTask:
             cable_length=sc.cable.length,
             cable_radius=sc.cable.radius,
             robots=self.robots,
+            posts=sc.post_cylinders(),
         )
 
     @property
