@@ -175,3 +175,11 @@ def test_mask_points_on_a_known_post_are_dropped(rendered):
     assert spilled > 50 and on_post(with_posts.points_from_frame(frame)[0]) < 0.15 * spilled
     est = with_posts.update(frame)
     assert not est.lost and est.length_coverage == pytest.approx(1.0, abs=0.1)
+
+
+def test_malformed_posts_raise_perception_error(rendered):
+    world, _ = rendered
+    sc = world.scenario
+    for bad in (np.zeros((2, 3)), np.full((1, 4), np.nan)):
+        with pytest.raises(PerceptionError, match="posts must be"):
+            CableStateEstimator(sc.fixed_end[:2], sc.cable.length, posts=bad)
