@@ -22,6 +22,7 @@ from numpy.typing import NDArray
 from cableroute.core.errors import PerceptionError
 from cableroute.core.interfaces import MaskPredictor
 from cableroute.perception.pointcloud import (
+    check_posts,
     depth_to_points,
     post_points_filter,
     table_points_filter,
@@ -84,18 +85,6 @@ class Estimate:
         return self.unseen_nodes > 0
 
 
-def _post_array(posts: NDArray[np.floating]) -> NDArray[np.float64]:
-    """``posts`` as a finite (K, 4) array of ``x, y, radius, height``, or a clear error."""
-    arr = np.asarray(posts, dtype=float)
-    if arr.size == 0:
-        return arr.reshape(0, 4)
-    if arr.ndim != 2 or arr.shape[1] != 4 or not np.all(np.isfinite(arr)):
-        raise PerceptionError(
-            f"posts must be a finite (K, 4) array of x, y, radius, height, got shape {arr.shape}"
-        )
-    return arr
-
-
 class CableStateEstimator:
     """Estimates the cable's nodes and spatial state from RGB-D frames.
 
@@ -135,7 +124,7 @@ class CableStateEstimator:
         self.fixtures = (
             None if fixtures is None else np.asarray(fixtures, dtype=float).reshape(-1, 2)
         )
-        self.posts = None if posts is None else _post_array(posts)
+        self.posts = None if posts is None else check_posts(posts)
         self.cable_radius = cable_radius
         self.cable_length = float(cable_length)
         self.voxel = voxel

@@ -190,6 +190,22 @@ def table_points_filter(
     return pts[(z >= z_min) & (z <= z_max)]
 
 
+def check_posts(posts: NDArray[np.floating]) -> NDArray[np.float64]:
+    """``posts`` as a finite (K, 4) array of ``x, y, radius, height`` (K may be 0).
+
+    Raises:
+        PerceptionError: another shape, or a non-finite value.
+    """
+    arr = np.asarray(posts, dtype=np.float64)
+    if arr.size == 0:
+        return arr.reshape(0, 4)
+    if arr.ndim != 2 or arr.shape[1] != 4 or not np.all(np.isfinite(arr)):
+        raise PerceptionError(
+            f"posts must be a finite (K, 4) array of x, y, radius, height, got shape {arr.shape}"
+        )
+    return arr
+
+
 def post_points_filter(
     points: NDArray[np.floating],
     posts: NDArray[np.floating],
@@ -219,7 +235,7 @@ def post_points_filter(
     pts = _check_points(points)
     if pts.shape[1] != 3:
         raise PerceptionError(f"post_points_filter needs (M, 3) points, got {pts.shape}")
-    cyl = np.asarray(posts, dtype=np.float64).reshape(-1, 4)
+    cyl = check_posts(posts)
     if len(cyl) == 0 or len(pts) == 0:
         return pts
     dist = np.linalg.norm(pts[:, None, :2] - cyl[None, :, :2], axis=2)  # (M, K)

@@ -13,8 +13,7 @@ The chain of nodes is built in five steps:
    ``max_bridge_angle_deg`` of the strand's outward direction, both taken in the table plane
    (x, y): where the mask spills onto a post that hides the cable, the strand's end climbs
    the post's side, and a 3-D direction would point up, away from the cable's continuation.
-   An MST adds the shortest bridges
-   and never a loop; the end/direction test keeps a gap from being bridged sideways to a
+   An MST adds the shortest bridges and never a loop; the end/direction test keeps a gap from being bridged sideways to a
    parallel strand of the same cable. Bridges never merge into a coarse node (step 3), so each
    bridged gap is an edge of the Reeb graph whose length the path search pays for. Given the
    camera's :class:`~cableroute.perception.view.View`, a gap that something above the table
