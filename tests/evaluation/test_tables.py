@@ -335,6 +335,8 @@ def test_execution_notes_name_the_beyond_paper_options_the_trials_used():
     notes = execution_notes([both, plain])
     assert any("1 of 2 trials" in n and "--far-off-fallback" in n for n in notes)
     assert not any("fallback" in n for n in execution_notes([plain]))
+    retry = {**plain, "execution": {"retry_fallback": "rule"}}
+    assert any("all trials" in n and "--retry-fallback" in n for n in execution_notes([retry]))
 
 
 def _closed(outcome: str, seed: int, extra: int, budget: int = 3) -> dict:

@@ -247,6 +247,7 @@ def test_execution_config_round_trips_and_reads_older_spellings():
         stretch_standoff=0.0,
         confirm_route=False,
         min_confidence=0.0,
+        retry_fallback="",
     )
 
 
@@ -333,6 +334,41 @@ def test_a_replanned_step_never_repeats_the_action_that_failed():
     assert len(rec.steps) == 3 and len(set(picks)) == 3  # every retry grasps somewhere else
     assert [s.actions[0]["info"].get("retry", {}).get("attempt") for s in rec.steps] == [None, 1, 2]
     assert rec.failure_mode == "C" and not rec.success
+
+
+class _ShiftedRulePolicy:
+    """The rule's actions picked 5 cm along the cable (a policy other than the rule)."""
+
+    def act(self, inp, kind):
+        from dataclasses import replace
+
+        action = RulePolicy().act(inp, kind)
+        return replace(action, pick_xy=(action.pick_xy[0] + 0.05, action.pick_xy[1]), info={})
+
+
+@pytest.mark.parametrize("fallback", ["rule", ""])
+def test_retries_of_a_failing_step_alternate_with_the_retry_fallback_policy(fallback):
+    from cableroute.execution.records import EpisodeRecord
+
+    config = ExecutionConfig(closed_loop=True, retry_budget=3, retry_fallback=fallback)
+    ex, nodes, _ = _missing_executor(_ShiftedRulePolicy(), config)
+    rec = ex.run(EpisodeRecord("t", "shifted", "ground_truth", True, [-1], ["A"]))
+    used = [s.actions[0]["info"].get("retry_fallback") for s in rec.steps]
+    assert len(rec.steps) == 4
+    assert used == ([None, "rule", None, "rule"] if fallback else [None] * 4)
+    rule = RulePolicy().act(_first_input(ex, nodes), rec.steps[0].actions[0]["kind"])
+    if fallback:  # the rule's own action on its first turn, varied on its second
+        assert rec.steps[1].actions[0]["pick_xy"] == list(rule.pick_xy)
+        assert "retry" in rec.steps[3].actions[0]["info"]
+
+
+def test_the_retry_fallback_does_nothing_for_its_own_policy():
+    from cableroute.execution.records import EpisodeRecord
+
+    config = ExecutionConfig(closed_loop=True, retry_budget=2, retry_fallback="rule")
+    ex, _, _ = _missing_executor(RulePolicy(), config)
+    rec = ex.run(EpisodeRecord("t", "rule", "ground_truth", True, [-1], ["A"]))
+    assert all("retry_fallback" not in s.actions[0]["info"] for s in rec.steps)
 
 
 def test_a_cross_is_carried_over_the_tallest_post_it_passes():

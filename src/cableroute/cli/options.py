@@ -1,8 +1,8 @@
 """The options every episode-running command shares, spelled once: ``route``, ``demo``, ``eval``.
 
 ``--policy``, ``--seed``, ``--perception``, ``--loop``, ``--retry-budget``, ``--confirm-route``,
-``--min-confidence``, ``--force-limit``, ``--far-off-fallback``, ``--stretch-standoff`` and ``--weights`` mean the same
-in every command and have the same defaults: the configuration
+``--min-confidence``, ``--force-limit``, ``--far-off-fallback``, ``--retry-fallback``,
+``--stretch-standoff`` and ``--weights`` mean the same in every command and have the same defaults: the configuration
 of the README's results (estimated state, closed loop, force-limited arms, the best shipped
 policy). ``eval`` also takes lists (``--policy heatmap,rule``) and ``both`` for the modes.
 """
@@ -21,6 +21,7 @@ DEFAULT_PERCEPTION = "estimated"
 DEFAULT_LOOP = "closed"
 DEFAULT_FORCE_LIMIT = True
 DEFAULT_FAR_OFF_FALLBACK = "none"
+DEFAULT_RETRY_FALLBACK = ExecutionConfig.retry_fallback or "none"
 DEFAULT_STRETCH_STANDOFF = ExecutionConfig.stretch_standoff
 DEFAULT_RETRY_BUDGET = ExecutionConfig.retry_budget
 DEFAULT_CONFIRM_ROUTE = ExecutionConfig.confirm_route
@@ -98,6 +99,14 @@ def add_episode_options(p: argparse.ArgumentParser, *, many: bool = False) -> No
         metavar="NAME",
         help="policy whose action runs instead of a prediction its policy flags as far off, "
         "e.g. rule (beyond the paper; default: none, the far-off one runs)",
+    )
+    p.add_argument(
+        "--retry-fallback",
+        default=DEFAULT_RETRY_FALLBACK,
+        metavar="NAME",
+        help="closed loop: policy that acts on every other retry of a step seen failing "
+        "(beyond the paper; none: the episode's policy varies its own actions; default: "
+        f"{DEFAULT_RETRY_FALLBACK})",
     )
     p.add_argument(
         "--stretch-standoff",
@@ -186,24 +195,34 @@ def execution_config(args: argparse.Namespace, **extra: object) -> ExecutionConf
     evaluation sets the loop per trial).
 
     Raises:
-        CableRouteError: ``--far-off-fallback`` names no registered policy.
+        CableRouteError: ``--far-off-fallback`` or ``--retry-fallback`` names no registered
+            policy.
     """
-    from cableroute.primitives.registry import policy_entry
-
-    fallback = getattr(args, "far_off_fallback", DEFAULT_FAR_OFF_FALLBACK)
-    fallback = "" if fallback in ("", "none") else fallback
-    if fallback:
-        policy_entry(fallback)
+    fallback, retry = (
+        _policy_option(getattr(args, name, "none"))
+        for name in ("far_off_fallback", "retry_fallback")
+    )
     return ExecutionConfig(
         closed_loop=args.loop == "closed",
         force_limit=bool(args.force_limit),
         far_off_fallback=fallback,
+        retry_fallback=retry,
         stretch_standoff=float(getattr(args, "stretch_standoff", DEFAULT_STRETCH_STANDOFF)),
         retry_budget=int(getattr(args, "retry_budget", DEFAULT_RETRY_BUDGET)),
         confirm_route=bool(getattr(args, "confirm_route", DEFAULT_CONFIRM_ROUTE)),
         min_confidence=float(getattr(args, "min_confidence", DEFAULT_MIN_CONFIDENCE)),
         **extra,
     )
+
+
+def _policy_option(value: str) -> str:
+    """A policy-naming option's value: ``""`` for none, else a registered name (checked)."""
+    from cableroute.primitives.registry import policy_entry
+
+    name = "" if value in ("", "none") else value
+    if name:
+        policy_entry(name)
+    return name
 
 
 def describe(policy: str, args: argparse.Namespace) -> str:

@@ -49,8 +49,13 @@ def print_step(rec) -> None:
     s = rec.step
     outcome = "ok" if rec.failure_mode is None else f"failure {rec.failure_mode}: {rec.detail}"
     strain = rec.monitor.get("max_edge_strain", 0.0)
+    other = next(
+        (a["info"]["retry_fallback"] for a in rec.actions if "retry_fallback" in a.get("info", {})),
+        "",
+    )
+    by = f" ({other} policy)" if other else ""
     print(
-        f"  step {rec.number}: {s['primitive']:<6} {s['fixture']:<10} -> {outcome} "
+        f"  step {rec.number}: {s['primitive']:<6} {s['fixture']:<10}{by} -> {outcome} "
         f"(max strain {strain:.1%}, {rec.wall_time:.1f} s)",
         file=sys.stderr,
         flush=True,

@@ -270,6 +270,11 @@ def protocol_text(cfg: EvalConfig) -> str:
             else ""
         )
         + (
+            f"; every other retry of a failing step by the {ex.retry_fallback} policy"
+            if ex.retry_fallback
+            else ""
+        )
+        + (
             f"; no action on a state estimate less confident than {ex.min_confidence:g}"
             if ex.min_confidence
             else ""

@@ -268,7 +268,7 @@ def _used(row: Row, key: str, old_key: str) -> bool:
 
 def execution_notes(rows: Iterable[Row]) -> list[str]:
     """Notes on the beyond-paper execution options the trials used (force limit, reach guard,
-    stretch standoff, far-off fallback)."""
+    stretch standoff, far-off fallback, retry fallback)."""
     rows = list(rows)
     notes = []
     for key, old_key, what in (
@@ -287,6 +287,11 @@ def execution_notes(rows: Iterable[Row]) -> list[str]:
             "far_off_fallback",
             "far_off_fallback",
             "a fallback policy for far-off predictions (`--far-off-fallback`)",
+        ),
+        (
+            "retry_fallback",
+            "retry_fallback",
+            "a second policy on every other retry (`--retry-fallback`)",
         ),
     ):
         used = sum(_used(r, key, old_key) for r in rows)

@@ -155,6 +155,12 @@ class ExecutionConfig:
             action's ``info["fallback"]``); ``""`` (default): execute the far-off action, as
             the paper (with ``"rule"`` the heatmap routed 28 of 65 hard training scenarios
             instead of 27, 4 gained and 3 lost: docs/decisions.md).
+        retry_fallback: closed loop: the registered policy that acts on every other retry of a
+            step the robot saw fail (the 1st, 3rd, ... retry; the episode's own policy, its
+            repeated actions varied, on the others): a retry then varies the policy as well as
+            the pick and place (beyond the paper; docs/decisions.md, "Retries alternate
+            policies"); ``""`` or the episode's own policy: only the variations. Default
+            ``"rule"``.
     """
 
     closed_loop: bool = False
@@ -175,6 +181,7 @@ class ExecutionConfig:
     reach_taut: float = 0.95
     stretch_standoff: float = STRETCH_STANDOFF
     far_off_fallback: str = ""
+    retry_fallback: str = "rule"
 
     def __post_init__(self) -> None:
         if isinstance(self.retry_budget, bool) or not isinstance(
@@ -223,12 +230,13 @@ class ExecutionConfig:
         """Inverse of :meth:`to_dict` (unknown keys ignored; ``compliant`` of older records reads
         as ``force_limit``; their ``force_limit_fraction``/``compliance``, a fraction of the
         fixture-force limit that the arms no longer sense, is dropped; records without
-        ``stretch_standoff``, ``confirm_route`` or ``min_confidence`` predate them: 0, off
-        and 0)."""
+        ``stretch_standoff``, ``confirm_route``, ``min_confidence`` or ``retry_fallback`` predate
+        them: 0, off, 0 and none)."""
         d = dict(d)
         d.setdefault("stretch_standoff", 0.0)  # records from before the option had none
         d.setdefault("confirm_route", False)
         d.setdefault("min_confidence", 0.0)
+        d.setdefault("retry_fallback", "")
         if "compliant" in d:
             d.setdefault("force_limit", d.pop("compliant"))
         known = {f.name for f in fields(cls)}

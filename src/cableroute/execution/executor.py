@@ -134,7 +134,7 @@ class Executor:
         self.reach = reach
         self._failed: dict[tuple[int, int, str], list[PrimitiveAction]] = {}
         self._last_nodes: NDArray[np.float64] | None = None
-        self._fallback: Policy | None = None
+        self._others: dict[str, Policy] = {}
         self.on_step: Callable[[StepRecord], None] | None = None
         self.on_step_start: Callable[[Step, int], None] | None = None
 
@@ -251,11 +251,7 @@ class Executor:
     ) -> PrimitiveAction:
         """The fallback policy's action (``config.far_off_fallback``) in place of a far-off
         one; ``info["fallback"]`` keeps the policy's name and what the far-off action was."""
-        if self._fallback is None:
-            from cableroute.primitives.registry import make_policy
-
-            self._fallback = make_policy(self.config.far_off_fallback)
-        new = self._fallback.act(inp, kind)
+        new = self._policy_named(self.config.far_off_fallback).act(inp, kind)
         replaced = {
             "pick_xy": list(action.pick_xy),
             "place_xy": list(action.place_xy),
@@ -264,6 +260,30 @@ class Executor:
         }
         info = {**new.info, "fallback": {"policy": self.config.far_off_fallback, **replaced}}
         return replace(new, info=info)
+
+    def _policy_named(self, name: str) -> Policy:
+        """The registered policy ``name`` (built once per executor)."""
+        if name not in self._others:
+            from cableroute.primitives.registry import make_policy
+
+            self._others[name] = make_policy(name)
+        return self._others[name]
+
+    def retry_policy(self, step: Step) -> Policy | None:
+        """``config.retry_fallback``'s policy when it acts on this run of ``step``: on its 1st,
+        3rd, ... retry after the robot saw it fail; None when the episode's policy acts (or
+        the fallback is that policy)."""
+        name = self.config.retry_fallback
+        if not name or not self.config.closed_loop:
+            return None
+        failed = max(
+            len(self._failed.get((step.fixture_index, step.target_sign, k), ()))
+            for k in step_primitives(step)
+        )
+        if failed % 2 == 0:
+            return None
+        other = self._policy_named(name)
+        return None if type(other) is type(self.policy) else other
 
     def _release_all(self) -> None:
         release_all(self.robots, self._settle, self.config.settle_time)
@@ -282,6 +302,7 @@ class Executor:
         holder_xy = None
         far_off = False
         lost = self._lost_why(obs, "before the step")
+        other = self.retry_policy(step)
         for kind in [] if lost else step_primitives(step):
             inp = PrimitiveInput(
                 nodes=obs.nodes,
@@ -292,7 +313,13 @@ class Executor:
                 cable_radius=self.cable_radius,
                 clamp_length=self.clamp_length,
             )
-            action = self.policy.act(inp, kind)
+            if other is None:
+                action = self.policy.act(inp, kind)
+            else:
+                action = other.act(inp, kind)
+                action = replace(
+                    action, info={**action.info, "retry_fallback": self.config.retry_fallback}
+                )
             if action.far_off and self.config.far_off_fallback:
                 action = self.fall_back(action, inp, kind)
             if self.config.reach_guard:
