@@ -21,13 +21,13 @@ def test_shared_options_default_to_the_execution_config_defaults():
     assert config.retry_budget == default.retry_budget
     assert config.stretch_standoff == default.stretch_standoff
     assert config.confirm_route == default.confirm_route
-    assert config.retry_fallback == default.retry_fallback == "rule"
+    assert config.retry_fallback == default.retry_fallback == ""
 
 
-def test_retry_fallback_none_turns_it_off_and_a_bad_name_is_refused():
+def test_retry_fallback_reaches_the_config_and_a_bad_name_is_refused():
     from cableroute.core.errors import CableRouteError
 
-    assert options.execution_config(_parse(["--retry-fallback", "none"])).retry_fallback == ""
+    assert options.execution_config(_parse(["--retry-fallback", "rule"])).retry_fallback == "rule"
     with pytest.raises(CableRouteError, match="unknown policy"):
         options.execution_config(_parse(["--retry-fallback", "nosuch"]))
 

@@ -21,7 +21,7 @@ DEFAULT_PERCEPTION = "estimated"
 DEFAULT_LOOP = "closed"
 DEFAULT_FORCE_LIMIT = True
 DEFAULT_FAR_OFF_FALLBACK = "none"
-DEFAULT_RETRY_FALLBACK = ExecutionConfig.retry_fallback or "none"
+DEFAULT_RETRY_FALLBACK = "none"
 DEFAULT_STRETCH_STANDOFF = ExecutionConfig.stretch_standoff
 DEFAULT_RETRY_BUDGET = ExecutionConfig.retry_budget
 DEFAULT_CONFIRM_ROUTE = ExecutionConfig.confirm_route
@@ -104,9 +104,9 @@ def add_episode_options(p: argparse.ArgumentParser, *, many: bool = False) -> No
         "--retry-fallback",
         default=DEFAULT_RETRY_FALLBACK,
         metavar="NAME",
-        help="closed loop: policy that acts on every other retry of a step seen failing "
-        "(beyond the paper; none: the episode's policy varies its own actions; default: "
-        f"{DEFAULT_RETRY_FALLBACK})",
+        help="closed loop: policy that acts on every other retry of a step seen failing, "
+        "e.g. rule (beyond the paper; default: none, the episode's policy varies its own "
+        "actions)",
     )
     p.add_argument(
         "--stretch-standoff",

@@ -159,8 +159,9 @@ class ExecutionConfig:
             step the robot saw fail (the 1st, 3rd, ... retry; the episode's own policy, its
             repeated actions varied, on the others): a retry then varies the policy as well as
             the pick and place (beyond the paper; docs/decisions.md, "Retries alternate
-            policies"); ``""`` or the episode's own policy: only the variations. Default
-            ``"rule"``.
+            policies"); ``""`` (default) or the episode's own policy: only the variations.
+            Off by default: with ``"rule"`` the heatmap routed 196 instead of 189 of 200
+            ``random`` scenarios but not more of the held-out ``hard`` ones.
     """
 
     closed_loop: bool = False
@@ -181,7 +182,7 @@ class ExecutionConfig:
     reach_taut: float = 0.95
     stretch_standoff: float = STRETCH_STANDOFF
     far_off_fallback: str = ""
-    retry_fallback: str = "rule"
+    retry_fallback: str = ""
 
     def __post_init__(self) -> None:
         if isinstance(self.retry_budget, bool) or not isinstance(
