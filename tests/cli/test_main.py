@@ -74,3 +74,11 @@ def test_demo_routes_the_default_scenario_with_the_best_policy(tmp_path, capsys)
     assert "force-limited arms" in capsys.readouterr().err
     assert prefix.with_suffix(".gif").stat().st_size > 10_000
     assert prefix.with_suffix(".png").stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("command", ["route", "demo"])
+def test_an_unknown_fallback_policy_exits_2_before_the_episode(command, tmp_path, capsys):
+    out = ["--out", str(tmp_path / "d")] if command == "demo" else ["default"]
+    assert main([command, *out, "--retry-fallback", "nosuch"]) == 2
+    err = capsys.readouterr().err
+    assert "unknown policy 'nosuch'" in err and "routing" not in err and "scenario" not in err

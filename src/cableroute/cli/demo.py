@@ -48,6 +48,7 @@ def run(args: argparse.Namespace) -> int:
         argtypes.output_file(str(path), "--out", (path.suffix,))
     scenario = load_scenario(args.scenario)
     policy = options.single_policy(args)
+    config = options.execution_config(args)  # a bad option fails here, before the episode
     print(
         f"cableroute demo: scenario {args.scenario}, {options.describe(policy, args)}",
         file=sys.stderr,
@@ -57,7 +58,7 @@ def run(args: argparse.Namespace) -> int:
         policy,
         seed=args.seed,
         perception=args.perception,
-        config=options.execution_config(args),
+        config=config,
         weights=options.weights_folder(args),
         video=video,
         picture=prefix.with_suffix(".png"),

@@ -81,6 +81,7 @@ def run(args: argparse.Namespace) -> int:
     check_outputs(args)
     scenario = load_scenario(args.scenario)
     policy = options.single_policy(args)
+    config = options.execution_config(args)  # a bad option fails here, before the episode
     print(
         f"routing {args.scenario} (seed {args.seed}): {options.describe(policy, args)} ...",
         file=sys.stderr,
@@ -90,7 +91,7 @@ def run(args: argparse.Namespace) -> int:
         policy,
         seed=args.seed,
         perception=args.perception,
-        config=options.execution_config(args),
+        config=config,
         weights=options.weights_folder(args),
         video=args.video,
         picture=args.picture,
