@@ -134,7 +134,6 @@ class Executor:
         self.reach = reach
         self._failed: dict[tuple[int, int, str], list[PrimitiveAction]] = {}
         self._last_nodes: NDArray[np.float64] | None = None
-        self._others: dict[str, Policy] = {}
         self.on_step: Callable[[StepRecord], None] | None = None
         self.on_step_start: Callable[[Step, int], None] | None = None
 
@@ -261,13 +260,12 @@ class Executor:
         info = {**new.info, "fallback": {"policy": self.config.far_off_fallback, **replaced}}
         return replace(new, info=info)
 
-    def _policy_named(self, name: str) -> Policy:
-        """The registered policy ``name`` (built once per executor)."""
-        if name not in self._others:
-            from cableroute.primitives.registry import make_policy
+    @staticmethod
+    def _policy_named(name: str) -> Policy:
+        """The registered policy ``name`` (the registry builds it once per process)."""
+        from cableroute.primitives.registry import make_policy
 
-            self._others[name] = make_policy(name)
-        return self._others[name]
+        return make_policy(name)
 
     def retry_policy(self, step: Step) -> Policy | None:
         """``config.retry_fallback``'s policy when it acts on this run of ``step``: on its 1st,
