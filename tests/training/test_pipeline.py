@@ -12,6 +12,7 @@ from cableroute.training.pipeline import (
     Manifest,
     PipelineConfig,
     install_weights,
+    portable,
     run_pipeline,
 )
 
@@ -27,6 +28,36 @@ def test_config_checks_and_seed_ranges():
         PipelineConfig(init="my-weights")
 
 
+@pytest.mark.parametrize(
+    "options, message",
+    [
+        ({"models": ("heatmap", "foo")}, "unknown 'foo'"),
+        ({"models": ()}, "none given"),
+        ({"suites": ("table1", "bogus")}, "unknown 'bogus'"),
+        ({"eval_count": 0}, "--eval-count"),
+        ({"eval_trials": 0}, "--eval-trials"),
+        ({"canvas_size": 3}, "--canvas-size"),
+        ({"canvas_size": 1024}, "--canvas-size"),
+        ({"first_seed": -1}, "--first-seed"),
+        ({"first_seed": 999_990}, "held out for the 'hard' evaluation"),
+        ({"first_seed": 1_500_000}, "held out for the 'hard' evaluation"),
+    ],
+)
+def test_bad_options_are_refused_before_any_work(options, message):
+    """Each would otherwise fail hours later, after annotation or training."""
+    with pytest.raises(CableRouteError, match=message):
+        PipelineConfig(**options)
+
+
+def test_the_pipelines_suites_are_evaluation_suites():
+    from cableroute.evaluation.trials import SUITES
+    from cableroute.training.pipeline import EVAL_SUITES
+
+    assert set(EVAL_SUITES) <= set(SUITES)
+    # a run that ends just below the held-out range is fine
+    PipelineConfig(first_seed=1_000_000 - 900, seeds_per_round=300, rounds=2)
+
+
 def test_fine_tuning_rounds_keep_each_shipped_models_canvas():
     from cableroute.training.primitives.train import init_canvas_size
 
@@ -35,6 +66,22 @@ def test_fine_tuning_rounds_keep_each_shipped_models_canvas():
         init_canvas_size("regression", "shipped", 32),
     ) == (96, 64)
     assert init_canvas_size("heatmap", "scratch", 32) == 32
+
+
+def test_portable_paths_are_relative_to_the_pipeline_folder(tmp_path):
+    run = tmp_path / "run"
+    value = {
+        "a": str(run / "weights" / "round-0"),
+        "b": [str(run.resolve() / "x.pt"), "elsewhere/y", 3],
+        "c": str(run),
+        "d": str(tmp_path / "runner" / "z"),  # a sibling whose name starts the same
+    }
+    assert portable(value, run) == {
+        "a": "weights/round-0",
+        "b": ["x.pt", "elsewhere/y", 3],
+        "c": ".",
+        "d": str(tmp_path / "runner" / "z"),
+    }
 
 
 def test_a_folder_keeps_one_configuration(tmp_path):
@@ -75,3 +122,10 @@ def test_tiny_pipeline_runs_resumes_and_installs(tmp_path):
     assert desc["manifest"] == "training-manifest.json" and desc["sha256"] == sha
     assert (tmp_path / "installed" / "training-manifest.json").exists() and len(copied) == 2
     assert json.loads((tmp_path / "run" / MANIFEST_NAME).read_text())["config"]["epochs"] == 1
+    # no machine-local path in the manifest or the installed weights' JSON
+    saved = json.loads((tmp_path / "run" / MANIFEST_NAME).read_text())
+    visit = saved["stages"]["annotate/round-1"]["annotator"]["visit_weights"]
+    assert visit == "weights/round-0/heatmap"
+    for f in ("run/" + MANIFEST_NAME, "installed/heatmap.json", "installed/training-manifest.json"):
+        text = (tmp_path / f).read_text()
+        assert str(tmp_path) not in text and str(tmp_path.resolve()) not in text, f

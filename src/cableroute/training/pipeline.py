@@ -35,6 +35,12 @@ MANIFEST_VERSION = 1
 TRAIN_SEED_BASE = 2_000_000
 """First annotator seed of a pipeline: far from every evaluation suite's seeds."""
 
+MODELS = ("heatmap", "regression")
+"""The learned models a pipeline trains."""
+
+EVAL_SUITES = ("table1", "table2", "random", "hard")
+"""The evaluation suites a pipeline can end with (``custom`` needs a grid of its own)."""
+
 
 @dataclass(frozen=True)
 class PipelineConfig:
@@ -88,8 +94,37 @@ class PipelineConfig:
             raise CableRouteError(
                 "--seeds-per-round, --epochs and --workers must be >= 1, --rounds >= 0"
             )
+        unknown = [m for m in self.models if m not in MODELS]
+        if unknown or not self.models:
+            raise CableRouteError(
+                f"--models: unknown {', '.join(map(repr, unknown)) or 'none given'}; "
+                f"choose from {', '.join(MODELS)}"
+            )
         if "heatmap" not in self.models and self.rounds:
             raise CableRouteError("DAgger rounds are visited by the heatmap: train it too")
+        bad = [x for x in self.suites if x not in EVAL_SUITES]
+        if bad:
+            raise CableRouteError(
+                f"--suites: unknown {', '.join(map(repr, bad))}; choose from {', '.join(EVAL_SUITES)}"
+            )
+        if self.eval_count < 1 or self.eval_trials < 1:
+            raise CableRouteError("--eval-count and --eval-trials must be >= 1")
+        if self.canvas_size % 4 or not 16 <= self.canvas_size <= 512:
+            raise CableRouteError(
+                f"--canvas-size must be a multiple of 4 in 16..512, got {self.canvas_size}"
+            )
+        if self.first_seed < 0:
+            raise CableRouteError(f"--first-seed must be >= 0, got {self.first_seed}")
+        from cableroute.scenario.seeds import EVALUATION_SEED_RANGES
+
+        last = self.first_seed + (self.rounds + 1) * self.seeds_per_round
+        for suite, held in EVALUATION_SEED_RANGES.items():
+            if self.first_seed < held.stop and held.start < last:
+                raise CableRouteError(
+                    f"annotator seeds {self.first_seed}..{last - 1} overlap the seeds held out "
+                    f"for the {suite!r} evaluation ({held.start}..{held.stop - 1}); choose "
+                    f"another --first-seed (default {TRAIN_SEED_BASE})"
+                )
 
     def round_seeds(self, k: int) -> range:
         """Annotator seeds of round ``k``."""
@@ -107,10 +142,10 @@ class Manifest:
     format_version: int = MANIFEST_VERSION
 
     def save(self, out: Path) -> Path:
-        """Write atomically."""
+        """Write atomically, paths inside ``out`` written relative to it (:func:`portable`)."""
         path = out / MANIFEST_NAME
         tmp = path.with_name(path.name + ".tmp")
-        tmp.write_text(json.dumps(asdict(self), indent=1))
+        tmp.write_text(json.dumps(portable(asdict(self), out), indent=1))
         os.replace(tmp, path)
         return path
 
@@ -134,6 +169,23 @@ class Manifest:
             created=data.get("created", time.time()),
             format_version=data.get("format_version", MANIFEST_VERSION),
         )
+
+
+def portable(value: Any, root: Path) -> Any:
+    """``value`` with every string that names a path inside ``root`` (as given or absolute)
+    rewritten relative to ``root``: a manifest or weights JSON then holds no machine-local
+    path (``/home/me/run/weights/round-0`` -> ``weights/round-0``)."""
+    if isinstance(value, dict):
+        return {k: portable(v, root) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [portable(v, root) for v in value]
+    if isinstance(value, str):
+        for base in {str(root), str(root.resolve())}:
+            if value == base:
+                return "."
+            if value.startswith(base + os.sep):
+                return value[len(base) + 1 :]
+    return value
 
 
 def _sha256(path: Path) -> str:
@@ -328,7 +380,7 @@ def install_weights(out: str | Path, dest: str | Path) -> list[Path]:
     shutil.copy2(path, target / manifest_name)
     for pt in sorted(src.glob("*.pt")):
         js = pt.with_suffix(".json")
-        desc = json.loads(js.read_text())
+        desc = portable(json.loads(js.read_text()), root)
         desc["manifest"] = manifest_name
         shutil.copy2(pt, target / pt.name)
         (target / js.name).write_text(json.dumps(desc, indent=1))

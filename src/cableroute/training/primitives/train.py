@@ -355,7 +355,10 @@ def train_primitives(
     demos, metas = load_training_demos(data_dir)
     demos = [choose_label(d, labels) for d in demos]
     if len(demos) < 2:
-        raise PrimitiveError(f"{data_dir}: {len(demos)} valid demonstrations; need at least 2")
+        where = (
+            ", ".join(str(d) for d in data_dir) if isinstance(data_dir, list | tuple) else data_dir
+        )
+        raise PrimitiveError(f"{where}: {len(demos)} valid demonstrations; need at least 2")
     val_seeds = split_seeds([d.seed for d in demos], cfg.val_fraction, seed)
     train = [demo_to_sample(d) for d in demos if d.seed not in val_seeds]
     val = [demo_to_sample(d) for d in demos if d.seed in val_seeds]
