@@ -371,6 +371,26 @@ def test_the_retry_fallback_does_nothing_for_its_own_policy():
     assert all("retry_fallback" not in s.actions[0]["info"] for s in rec.steps)
 
 
+def test_a_learned_fallback_comes_from_the_episodes_weights_folder(tmp_path):
+    import shutil
+    from importlib import resources
+
+    from cableroute.execution.records import EpisodeRecord
+    from cableroute.primitives import registry
+
+    pytest.importorskip("torch")
+    shipped = resources.files("cableroute").joinpath("weights")
+    for name in ("regression.pt", "regression.json"):
+        shutil.copyfile(str(shipped.joinpath(name)), tmp_path / name)
+    config = ExecutionConfig(closed_loop=True, retry_budget=1, retry_fallback="regression")
+    ex, _, _ = _missing_executor(RulePolicy(), config)
+    ex.policy_weights = tmp_path
+    rec = ex.run(EpisodeRecord("t", "rule", "ground_truth", True, [-1], ["A"]))
+    assert [s.actions[0]["info"].get("retry_fallback") for s in rec.steps] == [None, "regression"]
+    folders = [k[1] for k in registry._CACHE if k[0] == "regression"]
+    assert any(f.startswith(str(tmp_path.resolve())) for f in folders)
+
+
 def test_a_cross_is_carried_over_the_tallest_post_it_passes():
     from cableroute.core.interfaces import PrimitiveAction
     from cableroute.core.types import FixturePoint

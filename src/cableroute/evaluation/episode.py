@@ -89,7 +89,7 @@ def run_episode(
             overlay = StepOverlay(record.policy)
             recorder = VideoRecorder(task.world, overlay=overlay)
             recorder.grab()
-        executor = task.executor(pol)
+        executor = task.executor(pol, weights)
         if on_step is not None:
             executor.on_step = on_step
         if recorder is not None:

@@ -23,6 +23,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, replace
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -87,6 +88,9 @@ class Executor:
             vertices: :meth:`cableroute.sim.task.RoutingTask.judge`); None: the strict judge
             (:func:`~cableroute.execution.judge.judge_route`) on ``truth``'s nodes, or on the
             observed nodes on a real rig.
+        policy_weights: weights folder of the learned policies the options name as
+            fallbacks (``config.far_off_fallback``, ``config.retry_fallback``); None: the
+            shipped ones. Pass the episode policy's own folder.
 
     Attributes:
         on_step: called with each finished step's record (progress display), or None.
@@ -111,6 +115,7 @@ class Executor:
         cable_length: float | None = None,
         judge: Callable[[Sequence[int]], Verdict] | None = None,
         reach: CableReach | None = None,
+        policy_weights: str | Path | None = None,
     ):
         if len(robots) != 2:
             raise ValueError(f"the protocol needs two robots, got {len(robots)}")
@@ -132,6 +137,7 @@ class Executor:
         self.cable_length = cable_length
         self._judge = judge
         self.reach = reach
+        self.policy_weights = policy_weights
         self._failed: dict[tuple[int, int, str], list[PrimitiveAction]] = {}
         self._last_nodes: NDArray[np.float64] | None = None
         self.on_step: Callable[[StepRecord], None] | None = None
@@ -260,12 +266,12 @@ class Executor:
         info = {**new.info, "fallback": {"policy": self.config.far_off_fallback, **replaced}}
         return replace(new, info=info)
 
-    @staticmethod
-    def _policy_named(name: str) -> Policy:
-        """The registered policy ``name`` (the registry builds it once per process)."""
+    def _policy_named(self, name: str) -> Policy:
+        """The registered policy ``name``, learned ones from the episode's weights folder
+        (``policy_weights``; the registry builds each once per process)."""
         from cableroute.primitives.registry import make_policy
 
-        return make_policy(name)
+        return make_policy(name, self.policy_weights)
 
     def retry_policy(self, step: Step) -> Policy | None:
         """``config.retry_fallback``'s policy when it acts on this run of ``step``: on its 1st,

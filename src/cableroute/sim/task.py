@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -202,8 +203,9 @@ class RoutingTask:
         """Both arms let go and the cable settles (``config.settle_time``)."""
         release_all(self.robots, self.world.run, self.config.settle_time)
 
-    def executor(self, policy: Policy) -> Executor:
-        """An executor that runs ``policy`` on this task's arms and sources."""
+    def executor(self, policy: Policy, weights: str | Path | None = None) -> Executor:
+        """An executor that runs ``policy`` on this task's arms and sources; learned fallback
+        policies come from ``weights`` (default: the shipped ones)."""
         sc = self.scenario
         return Executor(
             self.robots,
@@ -220,6 +222,7 @@ class RoutingTask:
             cable_length=sc.cable.length,
             judge=self.judge,
             reach=sc.cable_reach(),
+            policy_weights=weights,
         )
 
     # ----------------------------------------------------------- save/restore
