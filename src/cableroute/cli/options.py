@@ -4,7 +4,8 @@
 ``--min-confidence``, ``--force-limit``, ``--far-off-fallback``, ``--retry-fallback``,
 ``--stretch-standoff`` and ``--weights`` mean the same in every command and have the same
 defaults: the configuration of the README's results (estimated state, closed loop,
-force-limited arms, the best shipped policy). ``eval`` also takes lists (``--policy heatmap,rule``) and ``both`` for the modes.
+force-limited arms, the best shipped policy). ``eval`` also takes lists
+(``--policy heatmap,rule``) and ``both`` for the modes.
 """
 
 from __future__ import annotations

@@ -236,11 +236,13 @@ def run_train(args: argparse.Namespace) -> int:
     """Run ``cableroute train primitives``."""
     from importlib import resources
 
+    from cableroute.primitives.learned.canvas import size_problem
     from cableroute.training.primitives.train import init_canvas_size, train_primitives
 
     models = ("heatmap", "regression") if args.model == "both" else (args.model,)
-    if args.canvas_size is not None and args.canvas_size % 4:
-        raise CableRouteError(f"--canvas-size must be a multiple of 4, got {args.canvas_size}")
+    problem = "" if args.canvas_size is None else size_problem(args.canvas_size)
+    if problem:
+        raise CableRouteError(f"--canvas-size {problem}")
     argtypes.output_folder(args.out, "--out")
     argv = getattr(args, "_argv", None)
     if argv is None:  # under `cableroute train primitives ...`

@@ -109,10 +109,11 @@ class PipelineConfig:
             )
         if self.eval_count < 1 or self.eval_trials < 1:
             raise CableRouteError("--eval-count and --eval-trials must be >= 1")
-        if self.canvas_size % 4 or not 16 <= self.canvas_size <= 512:
-            raise CableRouteError(
-                f"--canvas-size must be a multiple of 4 in 16..512, got {self.canvas_size}"
-            )
+        from cableroute.primitives.learned.canvas import size_problem
+
+        problem = size_problem(self.canvas_size)
+        if problem:
+            raise CableRouteError(f"--canvas-size {problem}")
         if self.first_seed < 0:
             raise CableRouteError(f"--first-seed must be >= 0, got {self.first_seed}")
         from cableroute.scenario.seeds import EVALUATION_SEED_RANGES

@@ -93,3 +93,12 @@ def test_bad_inputs():
         render_canvas_arrays(nodes, fx, 5, sign, "cross")
     with pytest.raises(PrimitiveError):
         render_canvas_arrays(nodes, fx, 0, sign, "push")
+
+
+def test_one_rule_for_the_canvas_sizes_the_nets_take():
+    from cableroute.primitives.learned.canvas import MAX_SIZE, MIN_SIZE, size_problem
+
+    assert size_problem(64) == size_problem(MIN_SIZE) == size_problem(MAX_SIZE) == ""
+    for bad in (30, 12, MAX_SIZE + 4, 0):
+        assert "multiple of 4" in size_problem(bad)
+    assert "integer" in size_problem(True) and "integer" in size_problem(64.0)

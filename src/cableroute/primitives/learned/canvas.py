@@ -65,10 +65,21 @@ CHANNELS: tuple[str, ...] = (
 )
 KINDS: tuple[str, ...] = ("stretch", "cross", "insert")
 DEFAULT_SIZE = 64
+MIN_SIZE, MAX_SIZE = 16, 512
+"""Canvas sides (px) the nets take: a multiple of 4 in this range (see :func:`size_problem`)."""
 DEFAULT_EXTENT = 1.0
 BLOB_SIGMA_PX = 1.0
 SIDE_OFFSET = 0.04
 """Distance from the target fixture to the ``side`` blob, m."""
+
+
+def size_problem(size: object) -> str:
+    """Why ``size`` is not a canvas side the nets take (``""`` when it is)."""
+    if isinstance(size, bool) or not isinstance(size, int):
+        return f"expected an integer, got {size!r}"
+    if size % 4 or not MIN_SIZE <= size <= MAX_SIZE:
+        return f"must be a multiple of 4 in {MIN_SIZE}..{MAX_SIZE}, got {size}"
+    return ""
 
 
 def pixel_size(size: int = DEFAULT_SIZE, extent: float = DEFAULT_EXTENT) -> float:

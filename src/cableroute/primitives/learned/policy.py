@@ -65,6 +65,7 @@ from cableroute.primitives.learned.canvas import (
     CanvasFrame,
     make_frame,
     render_canvas_arrays,
+    size_problem,
 )
 from cableroute.primitives.reach import bound_stretch
 
@@ -311,11 +312,9 @@ def check_description(desc: Any, js: Path, name: str) -> dict[str, Any]:
     canvas = desc.get("canvas", {})
     if not isinstance(canvas, dict):
         raise PrimitiveError(f"{js}: canvas: expected an object, got {canvas!r}")
-    size = canvas.get("size", 64)
-    if isinstance(size, bool) or not isinstance(size, int) or not 16 <= size <= 512 or size % 4:
-        raise PrimitiveError(
-            f"{js}: canvas.size: expected a multiple of 4 in [16, 512], got {size!r}"
-        )
+    problem = size_problem(canvas.get("size", 64))
+    if problem:
+        raise PrimitiveError(f"{js}: canvas.size: {problem}")
     _number(f"{js}: canvas.extent", canvas.get("extent", 1.0), 0.1, 10.0)
     if canvas.get("frame", "table") not in FRAMES:
         raise PrimitiveError(

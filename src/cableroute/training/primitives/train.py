@@ -46,6 +46,7 @@ from cableroute.primitives.learned.canvas import (
     CanvasFrame,
     make_frame,
     render_canvas_arrays,
+    size_problem,
     table_to_pixel,
 )
 from cableroute.primitives.learned.decode import (
@@ -347,8 +348,9 @@ def train_primitives(
     )
     if frame not in FRAMES:
         raise PrimitiveError(f"unknown canvas frame {frame!r}; use one of {FRAMES}")
-    if cfg.size < 16 or cfg.size % 4:
-        raise PrimitiveError(f"canvas size must be a multiple of 4 and >= 16, got {size}")
+    problem = size_problem(cfg.size)
+    if problem:
+        raise PrimitiveError(f"canvas size {problem}")
     if init_desc:
         _check_init_canvas(init_desc, cfg)
     torch.set_num_threads(max(1, threads))
