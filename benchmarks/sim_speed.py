@@ -8,7 +8,10 @@ the same scripted manipulation (stretch-hold, cross over a post, release) and pr
 - for the resolutions: ``shape_err_mm``, the RMS distance of the 50 resampled nodes from the
   finest resolution's (61 vertices: MuJoCo needs edges longer than the 12 mm diameter) result after the same manipulation (accuracy traded for speed);
 - ``selfcollide_cost``: CPU time of the manipulation with the cable's self-collision on
-  (``selfcollide="auto"``, the default) over the same with it off, red rope, best of 3 each.
+  (``selfcollide="auto"``, the default) over the same with it off, red rope, best of 3 each;
+- ``bookkeeping``: wall time of the manipulation over the time spent inside ``mj_step`` (the
+  safety monitors, the stability checks and the arms' control loop read after every physics
+  step make up the rest), red rope, best of 3.
 
 Usage::
 
@@ -25,6 +28,7 @@ import time
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from cableroute.scenario.cables import PRESETS  # noqa: E402
@@ -78,6 +82,33 @@ def selfcollide_cost(cable, repeats: int = 3) -> float:
     finally:
         mjcf.CABLE_SELFCOLLIDE = saved
     return best["auto"] / best["none"]
+
+
+def bookkeeping_ratio(cable, repeats: int = 3) -> float:
+    """Wall time of the manipulation over its time inside ``mujoco.mj_step`` (best of
+    ``repeats``): 1.0 would mean no per-step Python work at all."""
+    import cableroute.sim.world as world_module
+
+    real_step = mujoco.mj_step
+    inside = [0.0]
+
+    def timed_step(m, d) -> None:
+        t = time.perf_counter()
+        real_step(m, d)
+        inside[0] += time.perf_counter() - t
+
+    ratios = []
+    world_module.mujoco.mj_step = timed_step
+    try:
+        for _ in range(repeats):
+            world = CableWorld(scenario(cable))
+            inside[0] = 0.0
+            t0 = time.perf_counter()
+            manipulate(world)
+            ratios.append((time.perf_counter() - t0) / inside[0])
+    finally:
+        world_module.mujoco.mj_step = real_step
+    return min(ratios)
 
 
 def hanging_shape(cable) -> np.ndarray:
@@ -139,10 +170,12 @@ def main() -> None:
     )
     cost = selfcollide_cost(PRESETS["rope-red"], repeats=2 if args.quick else 3)
     print(f"\nself-collision on/off, CPU time of the manipulation (rope-red): {cost:.3f}")
+    bookkeeping = bookkeeping_ratio(PRESETS["rope-red"], repeats=2 if args.quick else 3)
+    print(f"wall time over time inside mj_step (rope-red): {bookkeeping:.3f}")
     print(
         f"realtime_factor={headline['realtime_factor']:.2f} render_fps={headline['render_fps']:.1f} "
         f"realtime_21={results[21][0]:.2f} realtime_61={results[61][0]:.2f} shape_err_41_mm={err41:.1f} "
-        f"selfcollide_cost={cost:.3f}"
+        f"selfcollide_cost={cost:.3f} bookkeeping={bookkeeping:.3f}"
     )
 
 

@@ -83,6 +83,38 @@ def test_save_and_restore_state_replays_identically(one_post_scenario):
     np.testing.assert_allclose(w.cable_vertices(), moved, atol=1e-12)
 
 
+def test_the_vertex_view_follows_the_physics_and_cannot_be_written(one_post_scenario):
+    w = CableWorld(one_post_scenario)
+    view = w.vertex_view()
+    np.testing.assert_array_equal(view, w.cable_vertices())
+    w.data.qvel[10] = 0.5
+    w.run(0.1)
+    np.testing.assert_array_equal(view, w.cable_vertices())  # the same view, moved
+    w.restore_state(w.save_state())
+    np.testing.assert_array_equal(w.vertex_view(), w.cable_vertices())
+    with pytest.raises(ValueError):
+        view[0, 0] = 1.0
+
+
+def test_a_pickled_world_views_its_own_cable(one_post_scenario):
+    import pickle
+
+    copy = pickle.loads(pickle.dumps(CableWorld(one_post_scenario)))
+    copy.data.qvel[10] = 0.5
+    copy.run(0.1)
+    np.testing.assert_array_equal(
+        copy.vertex_view(), copy.data.flexvert_xpos[: len(copy.vertex_view())]
+    )
+    np.testing.assert_array_equal(copy.vertex_view(), copy.cable_vertices())
+
+
+def test_a_speeding_vertex_is_reported_with_its_speed(one_post_scenario):
+    w = CableWorld(one_post_scenario)
+    w.data.qvel[w._vertex_dofs[5]] = [30.0, 0.0, 0.0]
+    with pytest.raises(SimulationError, match=r"vertex speed \d+\.\d m/s"):
+        w.step(1)
+
+
 def _closest_strands(v: np.ndarray) -> float:
     """Smallest distance between the centre lines of two cable edges that share no vertex, m."""
     t = np.linspace(0.0, 1.0, 11)

@@ -189,6 +189,8 @@ MAX_NAME_LENGTH = 64
 
 
 def _check_name(rd: _Reader, key: str, name: str) -> None:
+    if not name.strip():
+        raise rd.error(key, f"must not be empty: {_show(name)}")
     bad = sorted({c for c in name if c in NAME_FORBIDDEN or not c.isprintable()})
     if bad or len(name) > MAX_NAME_LENGTH:
         why = (
@@ -295,7 +297,7 @@ def validate_scenario(s: Scenario) -> None:
             if abs(px) + r > hx or abs(py) + r > hy:
                 raise rd.error(
                     f"{key}.position",
-                    f"post {p.name} at ({px:.3f}, {py:.3f}) with radius {r:g} m is not fully on the "
+                    f"post {p.name} at ({px:.4g}, {py:.4g}) with radius {r:g} m is not fully on the "
                     f"{tx:g} x {ty:g} m table",
                 )
 

@@ -132,6 +132,8 @@ class SafetyMonitor:
         self._post_lookup = np.full(world.model.ngeom + 1, -1, dtype=int)  # [-1] for flex contacts
         self._post_lookup[self._post_ids] = np.arange(len(self._post_ids))
         self._fromto = np.zeros(6)
+        tx, ty = world.scenario.table_size
+        self._half_table = (tx / 2, ty / 2)
         self.reset()
 
     def reset(self) -> None:
@@ -169,30 +171,36 @@ class SafetyMonitor:
         self._max_tension = max(self._max_tension, float(tension))
 
     def update(self) -> None:
-        """Read the monitors once (called by ``CableWorld.step`` after each physics step)."""
-        w = self.world
-        verts = w.cable_vertices()
-        edges = np.linalg.norm(np.diff(verts, axis=0), axis=1)
-        self._strain = float(edges.max() / self._rest - 1.0)
-        self._max_strain = max(self._max_strain, self._strain)
+        """Read the monitors once (called by ``CableWorld.step`` after each physics step).
+
+        Runs after every physics step, so it reads the cable through a view of MuJoCo's array
+        and keeps to a few array operations (``benchmarks/sim_speed.py`` prints its share)."""
+        verts = self.world.vertex_view()
+        diff = verts[1:] - verts[:-1]
+        edges = np.sqrt((diff * diff).sum(axis=1))  # np.linalg.norm's own arithmetic
+        strain = float(edges.max()) / self._rest - 1.0
+        self._strain = strain
+        if strain > self._max_strain:
+            self._max_strain = strain
         held = any(r.holding for r in self.world.robots)
         self._held_now = held
-        if held:
-            self._max_held_strain = max(self._max_held_strain, self._strain)
-        self._ratio = float(edges.sum() / self._length)
-        self._max_ratio = max(self._max_ratio, self._ratio)
-        tx, ty = w.scenario.table_size
-        if (
-            (np.abs(verts[:, 0]) > tx / 2).any()
-            or (np.abs(verts[:, 1]) > ty / 2).any()
-            or verts[:, 2].min() < -0.01
-        ):
-            self._off_table = True
+        if held and strain > self._max_held_strain:
+            self._max_held_strain = strain
+        self._ratio = float(edges.sum()) / self._length
+        if self._ratio > self._max_ratio:
+            self._max_ratio = self._ratio
+        if not self._off_table:
+            reach = np.abs(verts[:, :2]).max(axis=0)
+            self._off_table = bool(
+                reach[0] > self._half_table[0]
+                or reach[1] > self._half_table[1]
+                or verts[:, 2].min() < -0.01
+            )
         self._read_contact_forces()
         self._steps += 1
         if self._steps % COLLISION_CHECK_EVERY == 1:
             self._read_collisions()
-        self._sustained_strain.push(self._strain, held)
+        self._sustained_strain.push(strain, held)
         self._sustained_force.push(self._fixture_force, held)
 
     def _read_contact_forces(self) -> None:
@@ -201,20 +209,23 @@ class SafetyMonitor:
         self._fixture_force = 0.0
         if ncon == 0 or not self._post_index:
             return
-        geoms = d.contact.geom[:ncon]
+        contact = d.contact
+        geoms = contact.geom[:ncon]
         hit = self._post_lookup[geoms] >= 0
-        rows = np.nonzero(hit[:, 0] | hit[:, 1])[0]
-        if rows.size == 0:
+        either = hit[:, 0] | hit[:, 1]
+        if not either.any():
             return
+        rows = np.flatnonzero(either)
         # elliptic cones: the first row of a contact's constraint block is its normal force
-        normal = np.abs(d.efc_force[d.contact.efc_address[rows]])
+        normal = np.abs(d.efc_force[contact.efc_address[rows]])
         posts = np.where(hit[rows, 0], geoms[rows, 0], geoms[rows, 1])
-        step_force = np.zeros_like(self._forces)
-        np.add.at(step_force, self._post_lookup[posts], normal)
+        step_force = np.bincount(
+            self._post_lookup[posts], weights=normal, minlength=self._forces.size
+        )
         self._fixture_force = float(step_force.max())
         np.maximum(self._forces, step_force, out=self._forces)
-        if self._held_now:
-            self._max_held_force = max(self._max_held_force, self._fixture_force)
+        if self._held_now and self._fixture_force > self._max_held_force:
+            self._max_held_force = self._fixture_force
 
     def _read_collisions(self) -> None:
         m, d = self.world.model, self.world.data

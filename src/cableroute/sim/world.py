@@ -128,8 +128,8 @@ class CableWorld:
         self.fixture_points: list[FixturePoint] = scenario.fixture_points()
         m = self.model
         self._flex_id = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_FLEX, CABLE)
-        self._vert_adr = int(m.flex_vertadr[self._flex_id])
         self._n_vert = int(m.flex_vertnum[self._flex_id])
+        self._vertex_view = self._view_vertices()
         self._vertex_body = [
             m.body(f"{CABLE}_{i}").id if i >= 2 else -1 for i in range(self._n_vert)
         ]
@@ -253,12 +253,12 @@ class CableWorld:
 
     def _check_stable(self) -> None:
         d = self.data
-        if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
+        if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
             raise SimulationError(f"simulation unstable at t={d.time:.3f}s: NaN/Inf in the state")
-        verts = self.cable_vertices()
-        if np.abs(verts).max() > 5.0:
+        if np.abs(self.vertex_view()).max() > 5.0:
             raise SimulationError(f"simulation unstable at t={d.time:.3f}s: cable exploded")
-        speed = self.cable_vertex_speeds().max()
+        vel = d.qvel[self._vertex_dofs]
+        speed = math.sqrt(float((vel * vel).sum(axis=1).max()))  # the fastest vertex's speed
         if speed > MAX_VERTEX_SPEED:
             raise SimulationError(
                 f"simulation unstable at t={d.time:.3f}s: cable vertex speed {speed:.1f} m/s"
@@ -277,8 +277,29 @@ class CableWorld:
     # ------------------------------------------------------------ accessors
     def cable_vertices(self) -> NDArray[np.float64]:
         """(V, 3) simulated cable vertex positions from the fixed end, table frame, m."""
-        a = self._vert_adr
-        return np.array(self.data.flexvert_xpos[a : a + self._n_vert], dtype=np.float64)
+        return np.array(self._vertex_view, dtype=np.float64)
+
+    def _view_vertices(self) -> NDArray[np.float64]:
+        # MjData's buffers stay where they are for the data's lifetime (restore_state copies into
+        # them), so one view serves every step
+        adr = int(self.model.flex_vertadr[self._flex_id])
+        view = self.data.flexvert_xpos[adr : adr + self._n_vert]
+        view.flags.writeable = False
+        return view
+
+    def __getstate__(self) -> dict:
+        state = dict(self.__dict__)
+        del state["_vertex_view"]  # a view of this MjData; a copy would not follow the physics
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._vertex_view = self._view_vertices()
+
+    def vertex_view(self) -> NDArray[np.float64]:
+        """(V, 3) the cable vertex positions as a read-only view of MuJoCo's array: it follows
+        the physics, changing with every step (:meth:`cable_vertices` returns a copy to keep)."""
+        return self._vertex_view
 
     def cable_vertex_speeds(self) -> NDArray[np.float64]:
         """(V,) speed of each unpinned vertex, m/s (0 for the clamped ones)."""
