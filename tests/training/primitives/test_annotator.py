@@ -85,6 +85,15 @@ def test_dataset_roundtrip_and_resume_keys(tmp_path):
         read_meta(tmp_path / "nowhere")
 
 
+def test_a_dataset_visited_by_the_same_weights_resumes_from_another_path(tmp_path):
+    visited = {**TINY.to_dict(), "visit_policy": "heatmap", "visit_weights_sha256": "ab" * 32}
+    write_meta(tmp_path, {"annotator": {**visited, "visit_weights": "/old/place/heatmap"}})
+    write_meta(tmp_path, {"annotator": {**visited, "visit_weights": "/new/place/heatmap"}})
+    with pytest.raises(PrimitiveError, match="another annotator configuration"):
+        other = {**visited, "visit_weights_sha256": "cd" * 32}
+        write_meta(tmp_path, {"annotator": other})
+
+
 def test_slack_of_straight_and_wavy_cables():
     x = np.linspace(0.0, 0.5, 50)
     straight = np.c_[x, np.zeros(50)]

@@ -177,6 +177,15 @@ def choose_label(demo: Demo, choice: str = "rule-first") -> Demo:
     return replace(demo, pick=pick, place=place, pick_node=node, score=float(scores[0]))
 
 
+def _identity(annotator: Any) -> Any:
+    """What must match for a dataset to be resumed: the annotator options, with a visiting
+    policy's weights known by their SHA-256 rather than by the path they were read from (a
+    moved pipeline folder resumes)."""
+    if not isinstance(annotator, dict) or not annotator.get("visit_weights_sha256"):
+        return annotator
+    return {k: v for k, v in annotator.items() if k != "visit_weights"}
+
+
 def write_meta(folder: str | Path, meta: dict[str, Any]) -> Path:
     """Write (or keep) the dataset's ``meta.json``; an existing one must be compatible."""
     folder = Path(folder)
@@ -185,7 +194,7 @@ def write_meta(folder: str | Path, meta: dict[str, Any]) -> Path:
     full = {"format_version": FORMAT_VERSION, "kind": DATASET_KIND, **meta}
     if path.exists():
         old = read_meta(folder)
-        if old.get("annotator") != full.get("annotator"):
+        if _identity(old.get("annotator")) != _identity(full.get("annotator")):
             raise PrimitiveError(
                 f"{folder} holds a dataset made with another annotator configuration; "
                 "use a new folder (or the same options) to resume"
