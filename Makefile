@@ -22,7 +22,7 @@ lint: setup
 	$(VENV)/bin/ruff check src tests benchmarks && $(VENV)/bin/ruff format --check src tests benchmarks
 
 bench: setup
-	for b in benchmarks/*.py; do echo "== $$b"; $(VENV)/bin/python $$b --quick || exit 1; done
+	for b in benchmarks/*.py; do [ "$$b" = benchmarks/timing.py ] && continue; echo "== $$b"; $(VENV)/bin/python $$b --quick || exit 1; done
 
 # The README's results: every suite with the three methods into out/results (resumable: run
 # again after an interruption), archived into docs/results (gzipped records + eval_info.json),

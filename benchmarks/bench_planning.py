@@ -7,6 +7,8 @@ Prints one line per case, then one line of ``name=value`` headline figures (micr
 
 from __future__ import annotations
 
+import argparse
+
 import numpy as np
 from timing import best_of
 
@@ -16,6 +18,9 @@ from cableroute.core.types import FixturePoint
 
 
 def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="accepted for make bench (already fast)")
+    ap.parse_args()
     rng = np.random.default_rng(0)
     figures = {}
     x = np.linspace(0.0, 0.8, 50)

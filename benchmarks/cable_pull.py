@@ -111,7 +111,14 @@ def main() -> int:
         "--scenario", default=None, help="also pull the cable of this scenario (file or name)"
     )
     ap.add_argument("--pull", type=float, default=0.12, help="pull distance, m")
+    ap.add_argument(
+        "--quick",
+        action="store_true",
+        help="the first preset only, no dampings beside (make bench)",
+    )
     args = ap.parse_args()
+    if args.quick:
+        args.cables, args.compare = next(iter(PRESETS)), ""
     compare = [float(v) for v in args.compare.split(",") if v]
     cables = [PRESETS[c] for c in args.cables.split(",") if c]
     if args.scenario:

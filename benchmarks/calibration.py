@@ -57,7 +57,10 @@ def main() -> None:
     ap.add_argument("--frames", type=int, default=2, help="frames per calibration")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--depth-scale", type=float, default=1.0)
+    ap.add_argument("--quick", action="store_true", help="3 poses, 1 frame each (make bench)")
     args = ap.parse_args()
+    if args.quick:
+        args.poses, args.frames = 3, 1
 
     rng = np.random.default_rng(args.seed)
     base = load_scenario("default")

@@ -37,16 +37,41 @@ def _set(spec: str) -> tuple[str, Path, int]:
     return Path(path).name, Path(path), int(stride or 1)
 
 
+def _quick_set() -> Path:
+    """Six domain-randomised 480x640 frames with exact masks in a temporary folder."""
+    import tempfile
+
+    from cableroute.training.segmentation.domain_random import (
+        DomainRandomConfig,
+        write_domain_random,
+    )
+
+    out = Path(tempfile.mkdtemp(prefix="edge_refine_quick_")) / "domain-random"
+    write_domain_random(out, 6, seed=7, config=DomainRandomConfig(size=(480, 640)), progress=False)
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("sets", nargs="+", help="data-set folders, DIR or DIR:STRIDE")
+    p.add_argument("sets", nargs="*", help="data-set folders, DIR or DIR:STRIDE")
     p.add_argument("--radius", type=_floats, default=[2, 3, 4], help="px, comma-separated")
     p.add_argument("--eps", type=_floats, default=[1e-3, 3e-3])
     p.add_argument("--subsample", type=_floats, default=[1, 2])
     p.add_argument("--threshold", type=_floats, default=[0.3, 0.35, 0.4, 0.45, 0.5])
     p.add_argument("--weights", type=Path, default=None, help="U-Net weights (default: shipped)")
     p.add_argument("--top", type=int, default=12, help="rows printed")
+    p.add_argument(
+        "--quick",
+        action="store_true",
+        help="a small grid; without sets, on 6 fresh domain-randomised frames (make bench)",
+    )
     args = p.parse_args(argv)
+    if args.quick:
+        args.radius, args.eps, args.subsample, args.threshold = [3], [1e-3], [1], [0.35, 0.5]
+        if not args.sets:
+            args.sets = [str(_quick_set())]
+    if not args.sets:
+        p.error("give at least one data-set folder (or --quick)")
 
     import cv2
     import torch

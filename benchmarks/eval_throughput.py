@@ -18,7 +18,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 
 def main() -> int:
-    from cableroute.evaluation.harness import measure_throughput, throughput_specs
+    from cableroute.evaluation.harness import measure_throughput, throughput_config
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--trials", type=int, default=2, help="seeds per scenario (default 2)")
@@ -27,8 +27,9 @@ def main() -> int:
     args = p.parse_args()
     if args.quick:
         args.trials = 1
-    specs = throughput_specs(policy=args.policy, trials=args.trials)
-    rates = measure_throughput((1, 2), specs=specs)
+    config = throughput_config(policy=args.policy, trials=args.trials)
+    specs = config.specs()
+    rates = measure_throughput((1, 2), config=config)
     print(f"cores: {os.cpu_count()}, episodes per run: {len(specs)} ({args.policy} policy)")
     for w, r in rates.items():
         print(f"{w} worker(s): {r:.2f} episodes/min")

@@ -3,7 +3,9 @@
 At every step the annotator's joint search (``--n-stretch`` stretch candidates, each followed by
 ``--n-route`` cross/insert candidates, all from the same saved state: the rule's action, channel-
 axis actions and random variations of the rule, see docs/primitives.md) runs from the *true*
-cable state, and the best pair is executed; then the plan is made again from the true state.
+cable state, and the best pair is executed; then the plan is made again from the true state
+(and, when the signs say routed, a post the cable ends short of is routed again, as the
+executor's ``confirm_route`` does from its estimate).
 This is not a robot policy (it resets the simulator and sees the ground truth): it bounds what
 picking among these candidates can reach, so a scenario it cannot route needs other motions,
 not a better learner. Success is the strict judge on the final cable; a pair the search scored
@@ -26,12 +28,14 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np  # noqa: E402
 
+from cableroute.core.planning import Plan, plan_route  # noqa: E402
 from cableroute.evaluation.trials import TrialSpec, resolve_scenario  # noqa: E402
+from cableroute.primitives.rule import RulePolicy  # noqa: E402
+from cableroute.scenario.io import GENERATED_PREFIX, HARD_PREFIX, generated_seed  # noqa: E402
 from cableroute.sim.task import RoutingTask  # noqa: E402
 from cableroute.training.primitives.annotator import (  # noqa: E402
     AnnotatorConfig,
     _joint_search,
-    _plan,
     _signs,
     execute_candidate,
 )
@@ -46,14 +50,24 @@ def search_episode(name: str, seed: int, cfg: AnnotatorConfig, budget: int) -> d
     rng = np.random.default_rng([seed, 11])
     goal = [int(v) for v in task.scenario.goal_signs()]
     signs, _ = _signs(task.world, cfg.n_nodes)
-    limit = len(_plan(task, signs)) + budget
+
+    def plan(signs) -> Plan:
+        sc = task.scenario
+        return plan_route(signs, sc.goal_signs(), task.fixture_points, reach=sc.cable_reach())
+
+    limit = len(plan(signs).steps) + budget
+    confirm = task.executor(RulePolicy()).confirm_step  # as the executor, on the true nodes
     steps, why = 0, ""
     while steps < limit:
         signs, _ = _signs(task.world, cfg.n_nodes)
-        plan = _plan(task, signs)
-        if not plan:
-            break
-        step = plan[0]
+        now = plan(signs)
+        if now.steps:
+            step = now.steps[0]
+        else:  # the signs say routed: route again a post the cable ends short of
+            found = confirm(signs, task.true_nodes(cfg.n_nodes), now.order)
+            if found is None:
+                break
+            step = found[0]
         start = task.save()
         demos = _joint_search(task, step, cfg, rng, {})
         task.restore(start)
@@ -82,20 +96,45 @@ def search_episode(name: str, seed: int, cfg: AnnotatorConfig, budget: int) -> d
     return {"routed": bool(verdict.success), "steps": steps, "why": why}
 
 
+def trial_seed(name: str, seed: int | None) -> int:
+    """The evaluation's trial seed of ``name``: a generated scenario's own seed, else 0."""
+    if seed is not None:
+        return seed
+    for prefix in (GENERATED_PREFIX, HARD_PREFIX):
+        if name.startswith(prefix):
+            return generated_seed(name, prefix)
+    return 0
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("scenarios", nargs="+", help="scenario names (hard:<seed>, gen:<seed>, ...)")
-    ap.add_argument("--seed", type=int, default=0, help="trial seed (the evaluation's: 0)")
+    ap.add_argument(
+        "scenarios",
+        nargs="*",
+        help="scenario names (hard:<seed>, gen:<seed>, ...; default paper-1)",
+    )
+    ap.add_argument(
+        "--seed",
+        type=int,
+        default=None,
+        help="trial seed (default: the evaluation's, the generator seed of gen:/hard:, else 0)",
+    )
     ap.add_argument("--budget", type=int, default=10, help="steps beyond the initial plan")
     ap.add_argument("--n-stretch", type=int, default=4)
     ap.add_argument("--n-route", type=int, default=4)
+    ap.add_argument(
+        "--quick", action="store_true", help="2 x 2 candidates, no extra steps (make bench)"
+    )
     args = ap.parse_args()
+    args.scenarios = args.scenarios or ["paper-1"]
+    if args.quick:
+        args.n_stretch, args.n_route, args.budget = 2, 2, 0
     cfg = AnnotatorConfig(n_stretch=args.n_stretch, n_route=args.n_route)
     routed = 0
     t_all = time.perf_counter()
     for name in args.scenarios:
         t0 = time.perf_counter()
-        res = search_episode(name, args.seed, cfg, args.budget)
+        res = search_episode(name, trial_seed(name, args.seed), cfg, args.budget)
         routed += res["routed"]
         print(
             f"{name:<16} {'routed' if res['routed'] else 'FAILED':<7} {res['steps']:>3} steps "

@@ -152,7 +152,18 @@ def main() -> int:
     ap.add_argument("--thresholds", default="2,3,4,5,6,7,8,10,12,15")
     ap.add_argument("--save", help="write the recorded runs here (pickle)")
     ap.add_argument("--load", help="analyse these saved runs (comma-separated) instead of running")
+    ap.add_argument(
+        "--quick", action="store_true", help="the rule on paper-1, one trial (make bench)"
+    )
     args = ap.parse_args()
+    if args.quick:
+        args.policies, args.scenarios, args.generated, args.hard, args.trials = (
+            "rule",
+            "paper-1",
+            0,
+            0,
+            1,
+        )
     if args.load:
         runs = []
         for f in args.load.split(","):

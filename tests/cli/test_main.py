@@ -4,6 +4,7 @@ import json
 
 import pytest
 
+import cableroute
 from cableroute.cli.main import main
 from cableroute.execution.records import RECORD_FORMAT_VERSION
 
@@ -82,3 +83,14 @@ def test_an_unknown_fallback_policy_exits_2_before_the_episode(command, tmp_path
     assert main([command, *out, "--retry-fallback", "nosuch"]) == 2
     err = capsys.readouterr().err
     assert "unknown policy 'nosuch'" in err and "routing" not in err and "scenario" not in err
+
+
+def test_version_and_help_name_the_project(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["--version"])
+    assert exc.value.code == 0
+    assert capsys.readouterr().out.strip() == f"cableroute {cableroute.__version__}"
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    out = capsys.readouterr().out
+    assert "cable routing" in out and "cableroute demo" in out

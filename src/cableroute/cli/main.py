@@ -1,4 +1,5 @@
-"""``cableroute``: entry point that dispatches to one module per subcommand.
+"""``cableroute``: route cables in simulation (or on your rig), evaluate, train; one module per
+subcommand.
 
 Examples::
 
@@ -22,6 +23,7 @@ import importlib
 import sys
 from typing import NoReturn
 
+from cableroute import __version__
 from cableroute.core.errors import CableRouteError
 
 COMMANDS = {
@@ -58,7 +60,14 @@ def one_line(text: str) -> str:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every subcommand registered."""
-    parser = OneLineParser(prog="cableroute", description=__doc__.splitlines()[0])
+    parser = OneLineParser(
+        prog="cableroute",
+        description="Robotic cable routing with spatial representation (Jin et al., RA-L 2022): "
+        "perception, planning and learned primitives, in MuJoCo simulation or on your own rig.",
+        epilog="examples:\n" + __doc__.split("Examples::", 1)[1].rstrip(),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--version", action="version", version=f"cableroute {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     for name, module in COMMANDS.items():
         mod = importlib.import_module(module)
