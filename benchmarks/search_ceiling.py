@@ -28,7 +28,6 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np  # noqa: E402
 
-from cableroute.core.planning import Plan, plan_route  # noqa: E402
 from cableroute.evaluation.trials import TrialSpec, resolve_scenario  # noqa: E402
 from cableroute.primitives.rule import RulePolicy  # noqa: E402
 from cableroute.scenario.io import GENERATED_PREFIX, HARD_PREFIX, generated_seed  # noqa: E402
@@ -48,23 +47,16 @@ def search_episode(name: str, seed: int, cfg: AnnotatorConfig, budget: int) -> d
     )
     task = RoutingTask(resolve_scenario(spec), seed=seed, config=cfg.execution())
     rng = np.random.default_rng([seed, 11])
-    goal = [int(v) for v in task.scenario.goal_signs()]
-    signs, _ = _signs(task.world, cfg.n_nodes)
-
-    def plan(signs) -> Plan:
-        sc = task.scenario
-        return plan_route(signs, sc.goal_signs(), task.fixture_points, reach=sc.cable_reach())
-
-    limit = len(plan(signs).steps) + budget
-    confirm = task.executor(RulePolicy()).confirm_step  # as the executor, on the true nodes
+    executor = task.executor(RulePolicy())  # plans and confirms as the evaluation, on the truth
+    limit = len(executor.plan(_signs(task.world, cfg.n_nodes)[0]).steps) + budget
     steps, why = 0, ""
     while steps < limit:
         signs, _ = _signs(task.world, cfg.n_nodes)
-        now = plan(signs)
+        now = executor.plan(signs)
         if now.steps:
             step = now.steps[0]
         else:  # the signs say routed: route again a post the cable ends short of
-            found = confirm(signs, task.true_nodes(cfg.n_nodes), now.order)
+            found = executor.confirm_step(signs, task.true_nodes(cfg.n_nodes), now.order)
             if found is None:
                 break
             step = found[0]
@@ -90,7 +82,7 @@ def search_episode(name: str, seed: int, cfg: AnnotatorConfig, budget: int) -> d
                 break
         if task.robots[0].holding or task.robots[1].holding:
             task.release_all()
-    verdict = task.judge(goal)
+    verdict = task.judge([int(v) for v in executor.goal])
     if not verdict.success:
         why = verdict.reason or "; ".join(f.reason for f in verdict.fixtures if not f.ok)
     return {"routed": bool(verdict.success), "steps": steps, "why": why}
