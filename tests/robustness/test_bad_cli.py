@@ -35,11 +35,30 @@ CASES: list[tuple[str, list[str], str]] = [
     ("route-perception", ["route", "default", "--perception", "xray"], "invalid choice: 'xray'"),
     ("route-loop-both", ["route", "default", "--loop", "both"], "invalid choice: 'both'"),
     ("route-no-scenario", ["route"], "the following arguments are required: scenario"),
+    (
+        "route-retry-fallback-no-weights",
+        [
+            "route",
+            "default",
+            "--policy",
+            "rule",
+            "--retry-fallback",
+            "heatmap",
+            "--weights",
+            "{data}",
+        ],
+        "--retry-fallback heatmap: no heatmap weights",
+    ),
     # demo
     ("demo-out-dot", ["demo", "--out", "."], "expected a file prefix"),
     ("demo-out-under-file", ["demo", "--out", "{precious}/demo"], "is a file"),
     ("demo-seed-negative", ["demo", "--seed", "-5"], "--seed: must be >= 0"),
     ("demo-scenario", ["demo", "--scenario", "nope"], "unknown scenario 'nope'"),
+    (
+        "demo-far-off-fallback-no-weights",
+        ["demo", "--policy", "rule", "--far-off-fallback", "heatmap", "--weights", "{data}"],
+        "--far-off-fallback heatmap: no heatmap weights",
+    ),
     # scene, plan
     ("scene-seed-negative", ["scene", "default", "--seed", "-1"], "--seed: must be >= 0"),
     ("scene-out-ext", ["scene", "default", "--out", "out/scene.txt"], "expected a .png or"),
@@ -57,6 +76,13 @@ CASES: list[tuple[str, list[str], str]] = [
     ("eval-fixtures-reversed", ["eval", "random", "--fixtures", "6-2"], "LO <= HI"),
     ("eval-fixtures-text", ["eval", "random", "--fixtures", "many"], "expected LO-HI"),
     ("eval-out-file", [*EVAL, "--out", "{precious}"], "is a file; --out names a folder"),
+    ("eval-count-huge", ["eval", "random", "--count", "10" * 6, "--list"], "at most 1,000,000"),
+    ("eval-trials-huge", [*EVAL[:-2], "--trials", "10" * 6, "--list"], "at most 1,000,000"),
+    (
+        "eval-fallback-no-weights",
+        [*EVAL, "--far-off-fallback", "regression", "--weights", "{data}", "--out", "out/e"],
+        "--far-off-fallback regression: no regression weights",
+    ),
     ("eval-no-suite", ["eval"], "name a suite"),
     ("eval-custom-bare", ["eval", "custom"], "needs --scenarios"),
     ("eval-scenario-unknown", ["eval", "custom", "--scenarios", "nope"], "unknown scenario"),
@@ -68,9 +94,15 @@ CASES: list[tuple[str, list[str], str]] = [
     ("report-foreign-file", ["report", "{precious}"], "not a cableroute results file"),
     ("report-empty-folder", ["report", "{data}"], "no results file"),
     ("report-out-file", ["report", "{data}", "--out", "{precious}"], "is a file"),
+    ("report-readme-alone", ["report", "{data}", "--readme", "{precious}"], "give --summary too"),
     # record
-    ("record-fps-0", ["record", "out/rec", "--sim", "default", "--fps", "0"], "--fps: must be > 0"),
+    (
+        "record-fps-0",
+        ["record", "out/rec", "--sim", "default", "--fps", "0"],
+        "--fps: must be >= 0.1",
+    ),
     ("record-frames-0", ["record", "out/rec", "--sim", "default", "--frames", "0"], "must be >= 1"),
+    ("record-fps-tiny", ["record", "out/rec", "--sim", "default", "--fps", "1e-9"], ">= 0.1"),
     ("record-seed-negative", ["record", "out/rec", "--sim", "default", "--seed", "-1"], ">= 0"),
     ("record-out-file", ["record", "{precious}", "--sim", "default"], "is a file"),
     ("record-no-source", ["record", "out/rec"], "give exactly one source"),
@@ -94,6 +126,26 @@ CASES: list[tuple[str, list[str], str]] = [
     ("calibrate-not-a-recording", ["calibrate", "{data}"], "missing camera.json"),
     ("calibrate-frames-0", ["calibrate", "{data}", "--frames", "0"], "--frames: must be >= 1"),
     ("calibrate-board-ext", ["calibrate", "--make-board", "out/b.txt"], "expected a .pdf or .png"),
+    (
+        "calibrate-board-huge",
+        [
+            "calibrate",
+            "--make-board",
+            "out/b.png",
+            "--square",
+            "1",
+            "--marker",
+            "0.9",
+            "--dpi",
+            "1200",
+        ],
+        "at most 400,000,000 px",
+    ),
+    (
+        "calibrate-board-marker-tiny",
+        ["calibrate", "--make-board", "out/b.png", "--marker", "0.0001"],
+        "markers are too small to draw",
+    ),
     ("calibrate-square", ["calibrate", "{data}", "--square", "-1"], "--square: must be > 0"),
     ("calibrate-out-ext", ["calibrate", "{data}", "--out", "cam.yaml"], "expected a .json"),
     # perceive
@@ -159,6 +211,11 @@ CASES: list[tuple[str, list[str], str]] = [
     ),
     ("train-synth-out-file", ["train", "synth-segmentation", "--out", "{precious}"], "is a file"),
     (
+        "train-synth-size-16",
+        ["train", "synth-segmentation", "--out", "out/dr", "--size", "16", "16"],
+        "--size: must be >= 32",
+    ),
+    (
         "train-prim-no-data",
         ["train", "primitives", "nowhere", "--out", "out/prim"],
         "not a primitive dataset",
@@ -193,6 +250,16 @@ CASES: list[tuple[str, list[str], str]] = [
         "no such folder",
     ),
     ("annotate-out-file", ["annotate", "--out", "{precious}"], "is a file"),
+    (
+        "annotate-seeds-huge",
+        ["annotate", "--out", "out/a", "--seeds", "10" * 7],
+        "at most 1,000,000",
+    ),
+    (
+        "annotate-seeds-held-out",
+        ["annotate", "--out", "out/a", "--seeds", "999990:1000002"],
+        "seeds 1000000..1000001 are held out for the 'hard' evaluation",
+    ),
     (
         "annotate-route-fraction",
         ["annotate", "--out", "out/a", "--route-fraction", "0.9:0.1"],

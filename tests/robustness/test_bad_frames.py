@@ -91,3 +91,191 @@ def test_red_frame_with_no_depth_is_lost():
     rgb[..., 0] = 220
     est = estimator().update(frame(rgb, np.full((H, W), np.nan, np.float32)))
     assert est.lost and est.n_points == 0
+
+
+# ------------------------------------------------------------------ image files and `segment`
+
+
+def _png(path, arr) -> None:
+    import cv2
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    assert cv2.imwrite(str(path), arr)
+
+
+def _truncated_jpeg(path) -> None:
+    _png(path, np.random.default_rng(0).integers(0, 255, (H, W, 3), dtype=np.uint8))
+    data = path.read_bytes()
+    path.write_bytes(data[: len(data) // 2])
+
+
+IMG = np.random.default_rng(1).integers(0, 255, (H, W, 3), dtype=np.uint8)
+
+# (id, set-up of the sandbox, argv after "segment", phrase of the refusal)
+SEGMENT = [
+    (
+        "truncated-jpeg",
+        lambda root: _truncated_jpeg(root / "in" / "a.jpg"),
+        ["in/a.jpg", "--out", "res"],
+        "a JPEG cut short",
+    ),
+    (
+        "nan-float-tiff",
+        lambda root: _png(root / "in" / "a.tif", np.full((H, W, 3), np.nan, np.float32)),
+        ["in/a.tif", "--out", "res"],
+        "holds NaN or inf values",
+    ),
+    (
+        "int32-tiff-named",
+        lambda root: _png(root / "in" / "a.tif", np.zeros((H, W), np.int32)),
+        ["in/a.tif", "--out", "res"],
+        "in/a.tif: unsupported image dtype int32",
+    ),
+    (
+        "two-images-one-mask-name",
+        lambda root: (_png(root / "in" / "a.png", IMG), _png(root / "in" / "a.jpg", IMG)),
+        ["in", "--out", "res"],
+        "a.jpg and a.png would both be written as masks/a.png",
+    ),
+    (
+        "gt-is-out-masks",
+        lambda root: (
+            _png(root / "in" / "a.png", IMG),
+            _png(root / "out" / "masks" / "a.png", np.zeros((H, W), np.uint8)),
+        ),
+        ["in", "--gt", "out/masks", "--out", "out"],
+        "is where --out out writes its masks",
+    ),
+    (
+        "input-is-out-masks",
+        lambda root: _png(root / "out" / "masks" / "a.png", IMG),
+        ["out/masks", "--out", "out"],
+        "is where --out out writes its masks",
+    ),
+    (
+        "own-masks-folder-as-out",
+        lambda root: (
+            _png(root / "ds" / "images" / "a.png", IMG),
+            _png(root / "ds" / "masks" / "a.png", np.zeros((H, W), np.uint8)),
+        ),
+        ["ds", "--out", "ds"],
+        "is where --out ds writes its masks",
+    ),
+]
+
+
+@pytest.mark.parametrize("case", SEGMENT, ids=[c[0] for c in SEGMENT])
+def test_segment_refuses_bad_images_and_overwrites(case, sandbox, capsys):
+    """One line, exit 2, and no file changed (neither the inputs nor ground truth; a single
+    unreadable image may leave the empty output folder ``res``)."""
+    from conftest import assert_refused, changed, run_cli, snapshot
+
+    _, setup, argv, phrase = case
+    setup(sandbox)
+    before = snapshot(sandbox)
+    assert_refused(run_cli(["segment", *argv, "--edges", "none"], capsys), phrase)
+    assert changed(before, snapshot(sandbox), allowed=("res",)) == []
+
+
+def test_segment_resume_remakes_a_stale_mask(sandbox, capsys):
+    """``--resume`` with a mask of another size (or unreadable) makes it again, no traceback."""
+    from conftest import run_cli
+
+    from cableroute.perception.image_io import read_mask
+
+    _png(sandbox / "in" / "a.png", IMG)
+    _png(sandbox / "in" / "b.png", IMG)
+    _png(sandbox / "out" / "masks" / "a.png", np.zeros((10, 10), np.uint8))
+    (sandbox / "out" / "masks" / "b.png").write_bytes(b"not a png")
+    result = run_cli(["segment", "in", "--out", "out", "--resume", "--edges", "none"], capsys)
+    assert result.code == 0 and "Traceback" not in result.err, result.err
+    assert read_mask(sandbox / "out" / "masks" / "a.png").shape == (H, W)
+    assert read_mask(sandbox / "out" / "masks" / "b.png").shape == (H, W)
+
+
+@pytest.mark.parametrize("on", [1, 6, 100, 128, 255])
+def test_masks_with_any_on_value_are_read(on, tmp_path):
+    from cableroute.perception.image_io import read_mask
+
+    m = np.zeros((H, W), np.uint8)
+    m[10:20, 5:40] = on
+    _png(tmp_path / "m.png", m)
+    assert np.array_equal(read_mask(tmp_path / "m.png"), m > 0)
+
+
+def test_jpeg_completeness():
+    import cv2
+
+    from cableroute.perception.image_io import jpeg_is_complete
+
+    data = cv2.imencode(".jpg", IMG)[1].tobytes()
+    prog = cv2.imencode(".jpg", IMG, [cv2.IMWRITE_JPEG_PROGRESSIVE, 1])[1].tobytes()
+    assert jpeg_is_complete(data) and jpeg_is_complete(prog)
+    assert jpeg_is_complete(data + b"trailing bytes, e.g. a motion photo's video")
+    assert not jpeg_is_complete(data[:-40]) and not jpeg_is_complete(prog[:-40])
+    assert not jpeg_is_complete(data[:100])  # cut in the header
+    assert jpeg_is_complete(b"not a jpeg")  # left to the decoder
+
+
+# ------------------------------------------------------------------ recordings and `perceive`
+
+
+@pytest.fixture(scope="module")
+def recording(tmp_path_factory):
+    """A 3-frame simulated recording (JPEG colour frames), made once."""
+    from cableroute.cli.main import main
+
+    root = tmp_path_factory.mktemp("rec") / "rec"
+    assert (
+        main(["record", str(root), "--sim", "default", "--frames", "3", "--rgb-format", "jpg"]) == 0
+    )
+    return root
+
+
+def _frames_jsonl(text: bytes):
+    return lambda rec: (rec / "frames.jsonl").write_bytes(text)
+
+
+def _cut_jpeg(name: str):
+    def spoil(rec):
+        p = rec / "rgb" / name
+        p.write_bytes(p.read_bytes()[:2000])
+
+    return spoil
+
+
+# (id, spoil of a copy of the recording, phrase, frames kept in perception.json or None)
+RECORDINGS = [
+    ("frames-jsonl-binary", _frames_jsonl(b"\xff\xfe\x00\n"), "not UTF-8 text", None),
+    (
+        "frames-jsonl-nan",
+        _frames_jsonl(b'{"index": 0, "timestamp": NaN}\n'),
+        "timestamp must be a finite number",
+        None,
+    ),
+    ("first-jpeg-cut", _cut_jpeg("000000.jpg"), "a JPEG cut short", None),
+    ("last-jpeg-cut", _cut_jpeg("000002.jpg"), "the 2 frames before it are in", 2),
+]
+
+
+@pytest.mark.parametrize("case", RECORDINGS, ids=[c[0] for c in RECORDINGS])
+def test_perceive_refuses_bad_recordings_keeping_what_it_did(case, recording, sandbox, capsys):
+    import json
+    import shutil
+
+    from conftest import run_cli
+
+    _, spoil, phrase, kept = case
+    rec = sandbox / "rec"
+    shutil.copytree(recording, rec)
+    spoil(rec)
+    argv = ["perceive", "rec", "--out", "out", "--no-video", "--segmenter", "color"]
+    result = run_cli(argv, capsys)
+    assert result.code == 2 and "Traceback" not in result.err, result.err
+    last = result.err_lines[-1]  # after the progress bar
+    assert last.startswith("cableroute perceive: error: ") and phrase in last, last
+    log = sandbox / "out" / "perception.json"
+    if kept is None:
+        assert not log.exists()
+    else:
+        assert len(json.loads(log.read_text())["frames"]) == kept

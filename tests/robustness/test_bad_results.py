@@ -315,3 +315,42 @@ def test_sigterm_stops_eval_like_ctrl_c():
             os.kill(os.getpid(), signal.SIGTERM)
             time.sleep(5)
     assert signal.getsignal(signal.SIGTERM) is before
+
+
+@pytest.mark.parametrize(
+    "content, phrase",
+    [
+        (b"\xff\xfe<!-- results:begin -->\n<!-- results:end -->\n", "not UTF-8 text"),
+        (b"# no block here\n", "has no <!-- results:begin -->"),
+    ],
+    ids=["binary", "no-block"],
+)
+def test_summary_readme_refused_and_untouched(content, phrase, sandbox, capsys):
+    evaluate(sandbox / "eval")
+    (sandbox / "README.md").write_bytes(content)
+    before = snapshot(sandbox)
+    argv = ["report", "--summary", "eval", "--readme", "README.md"]
+    assert_refused(run_cli(argv, capsys), phrase)
+    assert changed(before, snapshot(sandbox), allowed=()) == []
+
+
+def test_summary_keeps_a_crlf_readme_crlf(sandbox, capsys):
+    evaluate(sandbox / "eval")
+    readme = sandbox / "README.md"
+    readme.write_bytes(
+        b"# title\r\n<!-- results:begin -->\r\nOLD-TABLE-7\r\n<!-- results:end -->\r\ntail\r\n"
+    )
+    result = run_cli(["report", "--summary", "eval", "--readme", "README.md"], capsys)
+    assert result.code == 0, result.err
+    data = readme.read_bytes()
+    assert b"OLD-TABLE-7" not in data and data.count(b"\n") == data.count(b"\r\n")
+    assert data.startswith(b"# title\r\n") and data.endswith(b"<!-- results:end -->\r\ntail\r\n")
+
+
+def test_dataset_folder_with_stray_seed_files(tmp_path):
+    """Files named like a seed summary but without a number are not seeds (no traceback)."""
+    from cableroute.training.primitives.dataset import done_seeds
+
+    for name in ("seed-12.json", "seed-x.json", "seed-.json", "seed-1-2.json", "seed-\u0663.json"):
+        (tmp_path / name).write_text("{}")
+    assert done_seeds(tmp_path) == {12}

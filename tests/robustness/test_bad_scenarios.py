@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import copy
 import math
+import os
 import tomllib
 from collections.abc import Callable
 from importlib import resources
@@ -184,11 +185,31 @@ def test_bad_scenario_is_refused(case, sandbox, capsys):
         (["plan", "no-such-scenario"], "unknown scenario"),
         (["plan", "."], "unknown scenario"),
         (["plan", "./"], "Is a directory"),
+        (["plan", "gen: 3"], "expected gen:<integer seed>"),
+        (["plan", "gen:1_0"], "expected gen:<integer seed>"),
+        (["plan", "hard:+5"], "expected hard:<integer seed>"),
+        (["plan", "gen:\u0663"], "expected gen:<integer seed>"),
     ],
-    ids=["missing-file", "unknown-name", "dot", "a-folder"],
+    ids=[
+        "missing-file",
+        "unknown-name",
+        "dot",
+        "a-folder",
+        "gen-space",
+        "gen-underscore",
+        "hard-plus",
+        "gen-arabic-digit",
+    ],
 )
 def test_missing_scenarios_are_refused(argv, phrase, sandbox, capsys):
     assert_refused(run_cli(argv, capsys), phrase)
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="POSIX named pipes")
+def test_a_named_pipe_is_refused_not_read(sandbox, capsys):
+    """Reading a FIFO blocks until a writer comes: it is refused before it is opened."""
+    os.mkfifo(sandbox / "pipe.toml")
+    assert_refused(run_cli(["plan", "pipe.toml"], capsys), "is not a regular file")
 
 
 def test_every_range_is_documented_and_shipped_scenarios_fit():

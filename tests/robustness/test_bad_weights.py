@@ -11,10 +11,12 @@ from __future__ import annotations
 import hashlib
 import io
 import json
+import math
 import shutil
 from collections.abc import Callable
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 from conftest import assert_refused, changed, run_cli, snapshot
@@ -185,3 +187,136 @@ def test_eval_skips_a_policy_with_bad_weights(sandbox):
     assert "policy 'heatmap' is not available" in stream.getvalue()
     rows = read_results(summary.results).rows
     assert {r["spec"]["policy"] for r in rows} == {"rule"}
+
+
+# ------------------------------------------------------------------ segmentation weights
+
+
+def _seg_state() -> dict[str, torch.Tensor]:
+    from importlib import resources
+
+    blob = resources.files("cableroute").joinpath("weights", "unet_seg.pt").read_bytes()
+    return torch.load(io.BytesIO(blob), map_location="cpu", weights_only=True)
+
+
+def _seg_desc() -> dict:
+    from importlib import resources
+
+    return json.loads(
+        resources.files("cableroute").joinpath("weights", "unet_seg.json").read_text()
+    )
+
+
+def _saved(state: object) -> bytes:
+    buf = io.BytesIO()
+    torch.save(state, buf)
+    return buf.getvalue()
+
+
+def _seg_field(key: str, value: object) -> Callable[[dict], object]:
+    def edit(desc: dict) -> dict:
+        node = desc
+        *path, last = key.split(".")
+        for k in path:
+            node = node[k]
+        node[last] = value
+        return desc
+
+    return edit
+
+
+def _seg_nan(state: dict) -> dict:
+    key = next(k for k, v in state.items() if v.is_floating_point())
+    state[key] = state[key].clone()
+    state[key].view(-1)[0] = float("nan")
+    return state
+
+
+# (id, edit of the json (dict -> dict, or bytes), edit of the state (dict -> object, or
+# bytes), phrase of the refusal); the json's sha256 is rewritten to match
+SEG_CASES: list[tuple[str, object, object, str]] = [
+    ("json-list", lambda d: [1], None, "json must be an object"),
+    ("json-binary", b"\xff\xfe", None, "cannot read"),
+    ("json-deep", ("[" * 100_000 + "]" * 100_000).encode(), None, "invalid JSON"),
+    ("pt-random-bytes", None, bytes(range(256)) * 10, "not a PyTorch state dict"),
+    ("pt-empty", None, b"", "not a PyTorch state dict"),
+    ("pt-list", None, lambda st: [1, 2], "not a state dict of tensors"),
+    ("pt-nan", None, _seg_nan, "holds NaN or inf values"),
+    ("arch-list", _seg_field("architecture", [1]), None, "architecture: expected an object"),
+    ("arch-base-text", _seg_field("architecture.base", "x"), None, "architecture.base"),
+    ("arch-base-huge", _seg_field("architecture.base", 100_000), None, "in 1..256"),
+    ("arch-narrower", _seg_field("architecture.base", 8), None, "does not fit the U-Net"),
+    ("input-size-text", _seg_field("input_size", "ab"), None, "input_size: expected"),
+    ("input-size-0", _seg_field("input_size", [0, 0]), None, "input_size: expected"),
+    ("input-size-huge", _seg_field("input_size", [10**5, 10**5]), None, "whole pixels in"),
+    ("threshold-text", _seg_field("threshold", "x"), None, "threshold: expected a number"),
+    ("width-one", _seg_field("train_cable_width_px", [5]), None, "train_cable_width_px"),
+    ("width-nan", _seg_field("train_cable_width_px", [math.nan, 3]), None, "0 < min <= max"),
+]
+
+
+@pytest.mark.parametrize("case", SEG_CASES, ids=[c[0] for c in SEG_CASES])
+def test_bad_segmentation_weights_refused(case, sandbox, capsys):
+    import cv2
+
+    from cableroute.core.errors import PerceptionError
+    from cableroute.perception.segmenter import Segmenter
+
+    _, edit_json, edit_state, phrase = case
+    blob = _saved(_seg_state())
+    if isinstance(edit_state, bytes):
+        blob = edit_state
+    elif edit_state is not None:
+        blob = _saved(edit_state(_seg_state()))
+    (sandbox / "w.pt").write_bytes(blob)
+    if isinstance(edit_json, bytes):
+        (sandbox / "w.json").write_bytes(edit_json)
+    else:
+        desc = _seg_desc()
+        desc["sha256"] = hashlib.sha256(blob).hexdigest()
+        (sandbox / "w.json").write_text(json.dumps(edit_json(desc) if edit_json else desc))
+    cv2.imwrite(str(sandbox / "a.png"), np.zeros((48, 64, 3), np.uint8))
+    before = snapshot(sandbox)
+    argv = ["segment", "a.png", "--weights", "w.pt", "--out", "res"]
+    assert_refused(run_cli(argv, capsys), phrase)
+    assert changed(before, snapshot(sandbox), allowed=()) == []
+    with pytest.raises(PerceptionError) as info:
+        Segmenter.from_checkpoint(sandbox / "w.pt")
+    assert "\n" not in str(info.value)
+
+
+def _checkpoint(**change: object) -> dict:
+    desc = _seg_desc()
+    ck = {"model": _seg_state(), "arch": desc["architecture"], "config": {"image_size": [96, 128]}}
+    ck.update(change)
+    return ck
+
+
+@pytest.mark.parametrize(
+    "ck, phrase",
+    [
+        (_checkpoint(config=[1]), "config is not an object"),
+        (_checkpoint(config={}), "config.image_size: expected"),
+        (_checkpoint(arch="x"), "architecture: expected an object"),
+        (_checkpoint(model="x"), "not a state dict of tensors"),
+        (_checkpoint(weights_extra="x"), "config is not an object"),
+        (_checkpoint(arch={**_seg_desc()["architecture"], "base": 8}), "does not fit the U-Net"),
+    ],
+    ids=["config-list", "no-image-size", "arch-text", "model-text", "extra-text", "arch-other"],
+)
+def test_bad_segmentation_checkpoint_refused(ck, phrase, tmp_path):
+    from cableroute.core.errors import PerceptionError
+    from cableroute.perception.segmenter import Segmenter
+
+    torch.save(ck, tmp_path / "epoch_001.pt")
+    with pytest.raises(PerceptionError, match=phrase) as info:
+        Segmenter.from_checkpoint(tmp_path / "epoch_001.pt")
+    assert "\n" not in str(info.value)
+
+
+def test_good_segmentation_checkpoint_loads(tmp_path):
+    from cableroute.perception.segmenter import Segmenter
+
+    torch.save(_checkpoint(), tmp_path / "epoch_001.pt")
+    seg = Segmenter.from_checkpoint(tmp_path / "epoch_001.pt")
+    assert seg.predict(np.zeros((48, 64, 3), np.uint8)).shape == (48, 64)

@@ -233,6 +233,7 @@ def run(args: argparse.Namespace) -> int:
         return 0
     out = args.out or default_out(suite)
     FolderLock(results_dir(argtypes.output_folder(out, "--out"))).check()
+    options.check_fallbacks(config.execution, config.weights)
     check_scenarios(specs)
     print(f"evaluation {suite}: {len(specs)} trials -> {out}", file=sys.stderr)
     with _stop_on_sigterm():

@@ -216,6 +216,24 @@ def execution_config(args: argparse.Namespace, **extra: object) -> ExecutionConf
     )
 
 
+def check_fallbacks(config: ExecutionConfig, weights: str | None) -> None:
+    """Build the policies ``--far-off-fallback`` and ``--retry-fallback`` name (learned ones
+    from ``weights``), so that unusable weights fail here, not in the middle of an episode.
+
+    Raises:
+        CableRouteError: a fallback policy cannot be built (one line saying why).
+    """
+    from cableroute.primitives.registry import policy_problem
+
+    for option, name in (
+        ("--far-off-fallback", config.far_off_fallback),
+        ("--retry-fallback", config.retry_fallback),
+    ):
+        why = policy_problem(name, weights) if name else ""
+        if why:
+            raise CableRouteError(f"{option} {name}: {why}")
+
+
 def _policy_option(value: str) -> str:
     """A policy-naming option's value: ``""`` for none, else a registered name (checked)."""
     from cableroute.primitives.registry import policy_entry

@@ -21,7 +21,7 @@ from pathlib import Path
 
 from cableroute.cli import argtypes
 from cableroute.cli._rig_args import add_realsense_arguments, open_realsense
-from cableroute.core.errors import RigError
+from cableroute.core.errors import CableRouteError, RigError
 
 HELP = "estimate the cable's spatial state on a recording or a live camera"
 
@@ -118,6 +118,11 @@ def run(args: argparse.Namespace) -> int:
                 video.add(annotate(frame, est, sc, k))
     except KeyboardInterrupt:
         print("interrupted: writing what was estimated so far", file=sys.stderr)
+    except CableRouteError as exc:  # a bad frame: keep the estimates of the frames before it
+        if not log.frames:
+            raise
+        path = log.save(out / "perception.json")
+        raise RigError(f"{exc} (the {len(log.frames)} frames before it are in {path})") from None
     finally:
         if video is not None:
             video.close()

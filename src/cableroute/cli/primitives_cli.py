@@ -35,7 +35,15 @@ ANNOTATE_HELP = "generate demonstrations for the learned primitives by trial in 
 TRAIN_HELP = "train the heatmap / regression primitive networks"
 
 
+MAX_SEEDS = 1_000_000
+"""Most annotator seeds one ``annotate`` run may take (weeks of simulation on one core)."""
+
+
 def _seed_range(text: str) -> range:
+    """The ``--seeds`` range, checked: non-empty, at most :data:`MAX_SEEDS`, and clear of the
+    seeds held out for evaluation (:mod:`cableroute.scenario.seeds`)."""
+    from cableroute.scenario.seeds import evaluation_overlap
+
     try:
         if ":" in text:
             a, b = text.split(":", 1)
@@ -47,6 +55,15 @@ def _seed_range(text: str) -> range:
     if seeds.start < 0 or len(seeds) == 0:
         raise CableRouteError(
             f"--seeds must be N >= 1 or START:END with 0 <= START < END, got {text!r}"
+        )
+    if len(seeds) > MAX_SEEDS:
+        raise CableRouteError(f"--seeds {text}: {len(seeds):,} seeds; at most {MAX_SEEDS:,} a run")
+    held = evaluation_overlap(seeds)
+    if held is not None:
+        suite, shared = held
+        raise CableRouteError(
+            f"--seeds {text}: seeds {shared.start}..{shared.stop - 1} are held out for the "
+            f"{suite!r} evaluation (cableroute.scenario.seeds); annotate others"
         )
     return seeds
 

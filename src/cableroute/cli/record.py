@@ -53,9 +53,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--route", default=None, metavar="POLICY", help="record a routing episode")
     g.add_argument(
         "--fps",
-        type=argtypes.real(0.0, 1000.0, low_open=True),
+        type=argtypes.real(0.1, 1000.0),
         default=2.0,
-        help="frames per simulated second",
+        help="frames per simulated second (0.1 .. 1000)",
     )
     g.add_argument("--board", action="store_true", help="put the ChArUco board on the table")
     g.add_argument(

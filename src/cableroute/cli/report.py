@@ -53,6 +53,8 @@ def run(args: argparse.Namespace) -> int:
         else:
             print(text)
         return 0
+    if args.readme:
+        raise CableRouteError("--readme writes the --summary table: give --summary too")
     if len(args.results) > 1:
         raise CableRouteError("give one results folder (or use --summary for several)")
     src = results_path(args.results[0])

@@ -82,6 +82,7 @@ def run(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     policy = options.single_policy(args)
     config = options.execution_config(args)  # a bad option fails here, before the episode
+    options.check_fallbacks(config, options.weights_folder(args))
     print(
         f"routing {args.scenario} (seed {args.seed}): {options.describe(policy, args)} ...",
         file=sys.stderr,

@@ -98,6 +98,21 @@ def _overlay(rgb, pred, truth=None):
     return out.astype(np.uint8)
 
 
+def _resumed_mask(path: Path, shape: tuple[int, ...]):
+    """The mask an earlier run wrote at ``path``, or None when it is missing, unreadable or
+    of another size than the image (then it is made again)."""
+    from cableroute.core.errors import PerceptionError
+    from cableroute.perception.image_io import read_mask
+
+    if not path.is_file():
+        return None
+    try:
+        mask = read_mask(path)
+    except PerceptionError:
+        return None
+    return mask if mask.shape == tuple(shape) else None
+
+
 def _inputs(args: argparse.Namespace) -> tuple[str, list[Path], Path | None]:
     """(kind, files, ground-truth folder) of the input."""
     from cableroute.core.errors import PerceptionError
@@ -124,6 +139,31 @@ def _inputs(args: argparse.Namespace) -> tuple[str, list[Path], Path | None]:
     return "images", list_images(src), gt
 
 
+def _check_overwrites(files: list[Path], gt: Path | None, out: Path) -> None:
+    """Refuse inputs the outputs would overwrite: two images whose masks share a name, or an
+    image or ground-truth folder that is ``OUT/masks`` or ``OUT/overlays``."""
+    from cableroute.core.errors import PerceptionError
+
+    seen: dict[str, Path] = {}
+    for f in files:
+        other = seen.setdefault(f.stem, f)
+        if other is not f:
+            raise PerceptionError(
+                f"{other.name} and {f.name} would both be written as masks/{f.stem}.png; "
+                "rename one (or move it to another folder)"
+            )
+    written = {(out / "masks").resolve(), (out / "overlays").resolve()}
+    folders = [("input", f.parent.resolve()) for f in files[:1]]
+    if gt is not None:
+        folders.append(("--gt", gt.resolve()))
+    for what, folder in folders:
+        if folder in written:
+            raise PerceptionError(
+                f"{what} {folder} is where --out {out} writes its masks and overlays; "
+                "choose another --out"
+            )
+
+
 def run(args: argparse.Namespace) -> int:
     import numpy as np
     from tqdm.auto import tqdm
@@ -147,6 +187,7 @@ def run(args: argparse.Namespace) -> int:
     if args.weights is not None and not Path(args.weights).is_file():
         raise PerceptionError(f"--weights {args.weights}: no such file")
     argtypes.output_folder(args.out, "--out")
+    _check_overwrites(files, gt, Path(args.out))
     opts: dict[str, Any] = dict(
         cable_width_px=args.cable_width, scales=args.scales, threads=args.threads, edges=args.edges
     )
@@ -198,9 +239,8 @@ def run(args: argparse.Namespace) -> int:
         try:
             rgb = read_rgb(path)
             mpath = out / "masks" / f"{path.stem}.png"
-            if args.resume and mpath.is_file():
-                pred = read_mask(mpath)
-            else:
+            pred = _resumed_mask(mpath, rgb.shape[:2]) if args.resume else None
+            if pred is None:
                 t0 = time.perf_counter()
                 pred = seg.predict(rgb)
                 times.append(time.perf_counter() - t0)

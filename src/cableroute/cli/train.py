@@ -54,7 +54,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     syn.add_argument("--out", required=True, help="data set folder")
     syn.add_argument("--frames", type=argtypes.positive, default=12000, help="number of frames")
     syn.add_argument("--seed", type=argtypes.seed, default=0)
-    syn.add_argument("--size", type=pixels, nargs=2, default=(256, 256), metavar=("H", "W"))
+    syn.add_argument(
+        "--size", type=argtypes.whole(32, 4096), nargs=2, default=(256, 256), metavar=("H", "W")
+    )
     syn.add_argument(
         "--width-px",
         type=argtypes.real(0.0, 1000.0, low_open=True),

@@ -26,13 +26,14 @@ not raised. An unstable simulation ends the episode (truncated) with ``info["err
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from cableroute.core.errors import SimulationError
+from cableroute.core.errors import CableRouteError, PrimitiveError, SimulationError
 from cableroute.core.interfaces import PrimitiveAction
 from cableroute.core.types import PRIMITIVE_KINDS
 from cableroute.execution.config import ExecutionConfig
@@ -40,6 +41,98 @@ from cableroute.execution.judge import overstretched
 from cableroute.primitives.base import nearest_node, pick_yaw_at, robot_for
 
 KINDS = PRIMITIVE_KINDS
+
+
+def _check_options(
+    perception: str,
+    width: int | None,
+    height: int | None,
+    max_steps: int | None,
+    render_mode: str | None,
+    metadata: dict[str, Any],
+) -> None:
+    """Refuse constructor options the task cannot run with, before any simulation.
+
+    Raises:
+        CableRouteError: one line naming the option.
+    """
+    from cableroute.core.types import PERCEPTION_MODES
+
+    if perception not in PERCEPTION_MODES:
+        raise CableRouteError(
+            f"perception must be one of {', '.join(PERCEPTION_MODES)}, got {perception!r}"
+        )
+    for name, value, low in (
+        ("width", width, 16),
+        ("height", height, 16),
+        ("max_steps", max_steps, 1),
+    ):
+        if value is not None and (
+            not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < low
+        ):
+            raise CableRouteError(f"{name} must be a whole number >= {low}, got {value!r}")
+    for name, value in (("width", width), ("height", height)):
+        if value is not None and value > 4096:
+            raise CableRouteError(f"{name} must be at most 4096 px, got {value}")
+    if render_mode is not None and render_mode not in metadata["render_modes"]:
+        raise CableRouteError(
+            f"render_mode must be one of {metadata['render_modes']} or None, got {render_mode!r}"
+        )
+
+
+def _point(action: dict, key: str) -> tuple[float, float]:
+    """``action[key]`` as two finite numbers (table frame, m)."""
+    try:
+        xy = np.asarray(action[key], dtype=float)
+    except KeyError:
+        raise PrimitiveError(f"action has no {key!r}; expected (x, y)") from None
+    except (TypeError, ValueError):
+        raise PrimitiveError(
+            f"action[{key!r}]: expected (x, y) numbers, got {action[key]!r:.60}"
+        ) from None
+    if xy.shape != (2,):
+        raise PrimitiveError(f"action[{key!r}]: expected (x, y), got shape {xy.shape}")
+    if not np.all(np.isfinite(xy)):
+        raise PrimitiveError(f"action[{key!r}]: expected finite numbers, got {tuple(xy)}")
+    return float(xy[0]), float(xy[1])
+
+
+def _parse_action(
+    action: Any,
+) -> tuple[str, tuple[float, float], tuple[float, float], tuple[float, float] | None]:
+    """(kind, pick, place, holder or None) of an action dict, checked before anything moves.
+
+    Raises:
+        PrimitiveError: not a dict, an unknown kind, or a point that is not two numbers.
+    """
+    if not isinstance(action, Mapping):
+        raise PrimitiveError(f"an action is a dict (see action_space), got {type(action).__name__}")
+    raw = action.get("kind")
+    if isinstance(raw, str) and raw in KINDS:
+        kind = raw
+    else:
+        try:
+            k = int(np.asarray(raw).item())
+        except (TypeError, ValueError):
+            k = -1
+        if isinstance(raw, bool) or not 0 <= k < len(KINDS):
+            raise PrimitiveError(
+                f"action['kind']: expected 0 stretch, 1 cross or 2 insert, got {raw!r:.40}"
+            )
+        kind = KINDS[k]
+    pick, place = _point(action, "pick"), _point(action, "place")
+    holder = None
+    if kind != "stretch":
+        try:
+            use = int(np.asarray(action.get("use_holder", 0)).item())
+        except (TypeError, ValueError):
+            use = -1
+        if use not in (0, 1):
+            raise PrimitiveError(
+                f"action['use_holder']: expected 0 or 1, got {action.get('use_holder')!r:.40}"
+            )
+        holder = _point(action, "holder") if use else None
+    return kind, pick, place, holder
 
 
 class CableRoutingEnv(gym.Env):
@@ -76,6 +169,7 @@ class CableRoutingEnv(gym.Env):
         from cableroute.scenario.model import Scenario
 
         self.base_scenario = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+        _check_options(perception, width, height, max_steps, render_mode, self.metadata)
         cam = self.base_scenario.camera
         self.perception = perception
         self.config = config or ExecutionConfig(force_limit=True)
@@ -130,7 +224,7 @@ class CableRoutingEnv(gym.Env):
         if self.task is None:
             raise RuntimeError("call reset() before step()")
         task = self.task
-        kind = KINDS[int(action["kind"])]
+        kind, pick, place, holder = _parse_action(action)
         extra: dict[str, Any] = {"kind": kind, "failure_mode": None}
         r0 = task.robots[0]
         self._steps += 1
@@ -139,12 +233,11 @@ class CableRoutingEnv(gym.Env):
             if kind == "stretch":
                 if r0.holding:
                     r0.release()
-                extra["grasp"] = self._run(kind, action["pick"], action["place"])
+                extra["grasp"] = self._run(kind, pick, place)
             else:
-                if int(action.get("use_holder", 0)) and not r0.holding:
-                    holder = action["holder"]
+                if holder is not None and not r0.holding:
                     extra["holder_grasp"] = self._run("stretch", holder, holder)
-                extra["grasp"] = self._run(kind, action["pick"], action["place"])
+                extra["grasp"] = self._run(kind, pick, place)
                 task.release_all()
         except SimulationError as exc:
             extra["error"] = str(exc)

@@ -171,12 +171,18 @@ def write_readme_block(readme: str | Path, text: str) -> Path:
     """
     path = Path(readme)
     try:
-        content = path.read_text(encoding="utf-8")
+        content = path.read_bytes().decode("utf-8")
     except OSError as exc:
         raise CableRouteError(f"cannot read {path}: {exc.strerror}") from None
+    except UnicodeDecodeError as exc:
+        raise CableRouteError(
+            f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start}); not changed"
+        ) from None
     if BEGIN not in content or END not in content or content.index(BEGIN) > content.index(END):
         raise CableRouteError(f"{path} has no {BEGIN} ... {END} block")
     head, rest = content.split(BEGIN, 1)
     _, tail = rest.split(END, 1)
-    path.write_text(f"{head}{BEGIN}\n{text.rstrip()}\n{END}{tail}", encoding="utf-8")
+    nl = "\r\n" if "\r\n" in content else "\n"  # the README's own line endings, kept
+    block = nl.join(text.rstrip().split("\n"))
+    path.write_bytes(f"{head}{BEGIN}{nl}{block}{nl}{END}{tail}".encode())
     return path

@@ -47,6 +47,19 @@ MAX_GENERATED_FIXTURES = 7
 """The most fixtures :func:`~cableroute.scenario.generate.generate_scenario` places on the
 default table (it finds no valid scenario with 8: docs/decisions.md, "Bad input")."""
 
+MAX_TRIALS = 1_000_000
+"""Most trials one evaluation may hold (about two years of episodes on one core): a larger
+``--count`` or ``--trials`` is refused before the trial list is built."""
+
+
+def _check_size(n: int) -> None:
+    """Refuse a grid of more than :data:`MAX_TRIALS` trials."""
+    if n > MAX_TRIALS:
+        raise CableRouteError(
+            f"this evaluation would hold {n:,} trials; at most {MAX_TRIALS:,} (lower --count, "
+            "--trials or the lists of scenarios, policies and cables)"
+        )
+
 
 @dataclass(frozen=True)
 class TrialSpec:
@@ -176,6 +189,9 @@ def grid(
             raise CableRouteError(f"unknown loop mode {loop!r}; choose open, closed or both")
     if not scenarios or not policies:
         raise CableRouteError("an evaluation needs at least one scenario and one policy")
+    _check_size(
+        len(scenarios) * len(cables) * len(perception) * len(loops) * trials * len(policies)
+    )
     out = [
         TrialSpec(
             scenario=s,
@@ -202,6 +218,25 @@ def dedupe(specs: Sequence[TrialSpec]) -> list[TrialSpec]:
             seen.add(s.id)
             out.append(s)
     return out
+
+
+def _grid_size(
+    n_random: int,
+    reps: int,
+    policies: Sequence[str],
+    cables: Sequence[str | None] | None,
+    perception: Sequence[str] | None,
+    loops: Sequence[str],
+) -> None:
+    """:func:`_check_size` of a generated suite, before its scenarios are listed."""
+    _check_size(
+        n_random
+        * reps
+        * len(policies)
+        * len(cables or (None,))
+        * len(perception or ("ground_truth",))
+        * len(loops)
+    )
 
 
 def build_suite(
@@ -268,6 +303,7 @@ def build_suite(
             )
         out: list[TrialSpec] = []
         reps = 1 if trials is None else trials
+        _grid_size(n_random, reps, policies or PAPER_POLICIES, cables, perception, loops)
         for i in range(n_random):
             for spec in grid(
                 [generated_name(seed + i)],
@@ -293,6 +329,7 @@ def build_suite(
                 f"{HARD_SEED_SPAN}, got {seed} + {n_random}"
             )
         reps = 1 if trials is None else trials
+        _grid_size(n_random, reps, policies or PAPER_POLICIES, cables, perception, loops)
         out = []
         for i in range(n_random):
             gen_seed = HARD_SEED_BASE + seed + i

@@ -48,6 +48,8 @@ def _to_uint8(img: NDArray) -> NDArray[np.uint8]:
     if img.dtype == np.uint16:
         return (img >> 8).astype(np.uint8)
     if np.issubdtype(img.dtype, np.floating):
+        if not np.all(np.isfinite(img)):
+            raise PerceptionError("a floating-point image holds NaN or inf values")
         return np.clip(np.round(img * 255.0), 0, 255).astype(np.uint8)
     raise PerceptionError(f"unsupported image dtype {img.dtype}")
 
@@ -78,24 +80,61 @@ def as_rgb(img: NDArray, *, order: str = "RGB") -> NDArray[np.uint8]:
     return np.ascontiguousarray(a)
 
 
+def jpeg_is_complete(data: bytes) -> bool:
+    """Whether JPEG bytes hold an end-of-image marker after the start of their first scan.
+
+    The marker segments before the scan are walked by their lengths (so an EXIF thumbnail's
+    own end marker does not count); data after the end marker (e.g. a motion photo's video)
+    is allowed. Bytes that do not start like a JPEG are left to the decoder (True).
+    """
+    if not data.startswith(b"\xff\xd8"):
+        return True
+    i, n = 2, len(data)
+    while i + 4 <= n:
+        if data[i] != 0xFF:
+            return True  # not a marker where one must be: the decoder judges
+        marker = data[i + 1]
+        if marker == 0xFF:  # fill byte
+            i += 1
+            continue
+        if marker == 0x01 or 0xD0 <= marker <= 0xD8:  # markers without a length
+            i += 2
+            continue
+        length = int.from_bytes(data[i + 2 : i + 4], "big")
+        if marker == 0xDA:  # start of scan: the entropy-coded data must end in an EOI
+            return data.find(b"\xff\xd9", i + 2 + length) >= 0
+        i += 2 + length
+    return False  # cut before the first scan
+
+
 def read_rgb(path: str | Path) -> NDArray[np.uint8]:
     """Read an image file as (H, W, 3) uint8 **RGB**.
 
     Raises:
-        PerceptionError: the file is missing or is not a readable image.
+        PerceptionError: the file is missing or is not a readable image (a JPEG cut short
+            is refused, not decoded grey-filled).
     """
     p = Path(path)
     if not p.is_file():
         raise PerceptionError(f"image {p} not found")
     if p.suffix.lower() in (".jpg", ".jpeg"):  # 8-bit; IMREAD_COLOR applies EXIF orientation
+        try:
+            complete = jpeg_is_complete(p.read_bytes())
+        except OSError as exc:
+            raise PerceptionError(f"could not read image {p} ({exc.strerror})") from None
+        if not complete:
+            raise PerceptionError(f"could not read image {p} (a JPEG cut short: truncated?)")
         img = cv2.imread(str(p), cv2.IMREAD_COLOR)
     else:  # keep 16-bit depth and alpha to convert them here
         img = cv2.imread(str(p), cv2.IMREAD_UNCHANGED | cv2.IMREAD_ANYDEPTH)
     if img is None:
         raise PerceptionError(f"could not read image {p} (not an image, or corrupt)")
-    if img.ndim == 3:
-        return as_rgb(img[..., :3], order="BGR")
-    return as_rgb(img)
+    try:
+        if img.ndim == 3:
+            return as_rgb(img[..., :3], order="BGR")
+        return as_rgb(img)
+    except PerceptionError as exc:
+        raise PerceptionError(f"image {p}: {exc}") from None
 
 
 def read_mask(path: str | Path) -> NDArray[np.bool_]:
@@ -103,8 +142,9 @@ def read_mask(path: str | Path) -> NDArray[np.bool_]:
 
     The mask is reduced to one channel (the maximum over colour channels) and a pixel is
     cable when it is above half of the "on" level: 0.5 for masks whose largest value is 1
-    (0 / 1 masks), 127.5 otherwise (0 / 255 masks, lossy JPEG masks; 16-bit masks are
-    scaled first). An all-zero mask is all background.
+    (0 / 1 masks), 127.5 for masks whose largest value is at least 128 (0 / 255 masks,
+    lossy JPEG masks; 16-bit masks are scaled first), and half the largest value in between
+    (0 / 6 masks). An all-zero mask is all background.
 
     Raises:
         PerceptionError: the file is missing or unreadable.
@@ -120,7 +160,7 @@ def read_mask(path: str | Path) -> NDArray[np.bool_]:
     if m.dtype == np.uint16 and m.max() > 255:
         m = (m >> 8).astype(np.uint8)
     top = float(m.max()) if m.size else 0.0
-    return m > (0.5 if top <= 1 else 127.5)
+    return m > (0.5 if top <= 1 else 127.5 if top >= 128 else top / 2.0)
 
 
 def write_rgb(path: str | Path, rgb: NDArray[np.uint8], *, jpeg_quality: int = 95) -> Path:

@@ -91,6 +91,128 @@ def _sha256(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()
 
 
+ARCH_RANGES: dict[str, tuple[int, int]] = {
+    "in_channels": (3, 3),
+    "out_channels": (1, 1),
+    "base": (1, 256),
+    "depth": (1, 8),
+    "unshuffle": (1, 8),
+    "decoder_convs": (1, 2),
+}
+"""Accepted values of a segmentation net's ``architecture`` fields (RGB in, one logit out)."""
+
+MAX_CHANNELS = 4096
+"""Most channels of the deepest U-Net level (``base * 2 ** depth``) a weights file may ask for."""
+
+
+def _short(exc: BaseException) -> str:
+    """The first line of ``exc``'s message, at most 160 characters."""
+    lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
+    text = lines[0] if lines else type(exc).__name__
+    return text if len(text) <= 160 else text[:157] + "..."
+
+
+def _is_whole(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _pixel_size(value: Any, key: str, source: str) -> tuple[int, int]:
+    """A (height, width) of whole pixels in [16, 4096] from a weights config."""
+    if (
+        not isinstance(value, (list, tuple))
+        or len(value) != 2
+        or not all(_is_whole(v) and 16 <= v <= 4096 for v in value)
+    ):
+        raise PerceptionError(
+            f"{source}: {key}: expected [height, width], whole pixels in 16..4096, got {value!r}"
+        )
+    return int(value[0]), int(value[1])
+
+
+def _check_options(config: dict[str, Any], source: str) -> None:
+    """The weights config's ``threshold`` and ``train_cable_width_px``, when present."""
+    import math
+
+    t = config.get("threshold", 0.5)
+    if not isinstance(t, (int, float)) or isinstance(t, bool) or not 0.0 < t < 1.0:
+        raise PerceptionError(f"{source}: threshold: expected a number in (0, 1), got {t!r}")
+    w = config.get("train_cable_width_px", LEGACY_TRAIN_WIDTH_PX)
+    if (
+        not isinstance(w, (list, tuple))
+        or len(w) != 2
+        or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in w)
+        or not all(math.isfinite(v) for v in w)
+        or not 0.0 < w[0] <= w[1]
+    ):
+        raise PerceptionError(
+            f"{source}: train_cable_width_px: expected [min, max] px with 0 < min <= max, got {w!r}"
+        )
+
+
+def _load_state(blob: bytes, source: str, what: str = "PyTorch state dict") -> Any:
+    """``torch.load`` of ``blob`` (tensors and plain containers only).
+
+    Raises:
+        PerceptionError: not a PyTorch file, truncated, or of another format.
+    """
+    import io
+    import pickle
+
+    try:
+        return torch.load(io.BytesIO(blob), map_location="cpu", weights_only=True)
+    except (pickle.UnpicklingError, RuntimeError, EOFError, ValueError, OSError) as exc:
+        first = _short(exc).split(". ")[0][:100]
+        raise PerceptionError(
+            f"{source}: not a {what}, truncated or of another format "
+            f"({type(exc).__name__}: {first})"
+        ) from None
+
+
+def _checked_unet(arch: Any, state: Any, source: str) -> UNet:
+    """The U-Net that ``arch`` describes with ``state`` loaded, after checking both: the
+    fields in :data:`ARCH_RANGES`, a dict of finite tensors of the network's names and shapes.
+
+    Raises:
+        PerceptionError: one line naming ``source`` and what is wrong.
+    """
+    if not isinstance(arch, dict):
+        raise PerceptionError(f"{source}: architecture: expected an object, got {arch!r:.60}")
+    if arch.get("name", "UNet") != "UNet":
+        raise PerceptionError(f"{source}: architecture: unknown name {arch.get('name')!r:.60}")
+    for key, (lo, hi) in ARCH_RANGES.items():
+        if key not in arch and key not in ("base", "depth"):
+            continue
+        v = arch.get(key)
+        if not _is_whole(v) or not lo <= v <= hi:
+            raise PerceptionError(
+                f"{source}: architecture.{key}: expected a whole number in {lo}..{hi}, got {v!r:.60}"
+            )
+    if arch["base"] * 2 ** arch["depth"] > MAX_CHANNELS:
+        raise PerceptionError(
+            f"{source}: architecture: base * 2**depth = {arch['base'] * 2 ** arch['depth']} "
+            f"channels; at most {MAX_CHANNELS}"
+        )
+    model = build_unet(arch)
+    if not isinstance(state, dict) or not all(isinstance(v, torch.Tensor) for v in state.values()):
+        raise PerceptionError(f"{source}: not a state dict of tensors")
+    own = model.state_dict()
+    missing = sorted(own.keys() - state.keys())
+    unexpected = sorted(state.keys() - own.keys())
+    reshaped = sorted(k for k in own.keys() & state.keys() if own[k].shape != state[k].shape)
+    if missing or unexpected or reshaped:
+        example = (reshaped or missing or unexpected)[0]
+        raise PerceptionError(
+            f"{source}: does not fit the U-Net its architecture describes ({len(missing)} "
+            f"tensors missing, {len(unexpected)} unexpected, {len(reshaped)} of another shape, "
+            f"e.g. {example!r})"
+        )
+    for key, tensor in state.items():
+        if tensor.is_floating_point() and not bool(torch.isfinite(tensor).all()):
+            raise PerceptionError(f"{source}: tensor {key!r} holds NaN or inf values")
+    model.load_state_dict(state)
+    return model
+
+
 class Segmenter:
     """The U-Net cable segmenter.
 
@@ -179,8 +301,10 @@ class Segmenter:
         ``options`` go to the constructor (``cable_width_px``, ``scales``, ``edges``,
         ``threshold``).
         """
-        import io
-
+        if not isinstance(config, dict):
+            raise PerceptionError(
+                f"{source}: the weights' json must be an object, got {type(config).__name__}"
+            )
         if config.get("format_version") != 1:
             raise PerceptionError(
                 f"{source}: unsupported weights format_version {config.get('format_version')!r}"
@@ -190,20 +314,10 @@ class Segmenter:
             raise PerceptionError(
                 f"{source}: SHA-256 of the weights does not match the one in its json"
             )
-        try:
-            model = build_unet(config["architecture"])
-            state = torch.load(io.BytesIO(weights), map_location="cpu", weights_only=True)
-            model.load_state_dict(state)
-            size = config["input_size"]
-        except (KeyError, ValueError, RuntimeError) as exc:
-            raise PerceptionError(f"{source}: cannot load segmentation weights: {exc}") from exc
-        return cls(
-            model,
-            (int(size[0]), int(size[1])),
-            config=config,
-            threads=threads,
-            **options,
-        )
+        model = _checked_unet(config.get("architecture"), _load_state(weights, source), source)
+        size = _pixel_size(config.get("input_size"), "input_size", source)
+        _check_options(config, source)
+        return cls(model, size, config=config, threads=threads, **options)
 
     @classmethod
     def from_checkpoint(cls, path: str | Path, *, threads: int = 1, **options: Any) -> Segmenter:
@@ -221,31 +335,30 @@ class Segmenter:
         if not p.is_file():
             raise PerceptionError(f"segmentation weights {p} not found")
         cpath = p.with_suffix(".json")
-        if cpath.is_file():
-            try:
-                config = json.loads(cpath.read_text())
-            except json.JSONDecodeError as exc:
-                raise PerceptionError(f"{cpath}: invalid JSON ({exc})") from exc
-            return cls.from_bytes(p.read_bytes(), config, source=str(p), threads=threads, **options)
         try:
-            ck = torch.load(p, map_location="cpu", weights_only=True)
-        except Exception as exc:  # noqa: BLE001 - any unpickling failure is a bad file
-            raise PerceptionError(f"cannot read {p}: {exc}") from exc
+            blob = p.read_bytes()
+            text = cpath.read_text(encoding="utf-8") if cpath.is_file() else None
+        except (OSError, UnicodeDecodeError) as exc:
+            raise PerceptionError(f"cannot read {cpath}: {_short(exc)}") from None
+        if text is not None:
+            try:
+                config = json.loads(text)
+            except (json.JSONDecodeError, RecursionError) as exc:
+                raise PerceptionError(f"{cpath}: invalid JSON ({_short(exc)})") from None
+            return cls.from_bytes(blob, config, source=str(p), threads=threads, **options)
+        ck = _load_state(blob, str(p), what="weights or training checkpoint")
         if not (isinstance(ck, dict) and "model" in ck and "arch" in ck and "config" in ck):
             raise PerceptionError(
                 f"{p}: neither exported weights with a .json nor a training checkpoint"
             )
-        model = build_unet(ck["arch"])
-        model.load_state_dict(ck["model"])
-        size = ck["config"]["image_size"]
-        extra = ck.get("weights_extra", {})
-        return cls(
-            model,
-            (int(size[0]), int(size[1])),
-            config={**extra, "checkpoint": str(p), **ck["config"]},
-            threads=threads,
-            **options,
-        )
+        config, extra = ck["config"], ck.get("weights_extra", {})
+        if not isinstance(config, dict) or not isinstance(extra, dict):
+            raise PerceptionError(f"{p}: the checkpoint's config is not an object")
+        model = _checked_unet(ck["arch"], ck["model"], str(p))
+        size = _pixel_size(config.get("image_size"), "config.image_size", str(p))
+        merged = {**extra, "checkpoint": str(p), **config}
+        _check_options(merged, str(p))
+        return cls(model, size, config=merged, threads=threads, **options)
 
     @classmethod
     def default(cls, *, threads: int = 1, **options: Any) -> Segmenter:

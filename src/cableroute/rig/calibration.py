@@ -137,6 +137,11 @@ def board_image(
     return spec.cv_board().generateImage(size, marginSize=m, borderBits=1)
 
 
+MAX_BOARD_PIXELS = 400_000_000
+"""Most pixels of a board image :func:`write_board` draws (the default board at 1200 dpi has
+about 245 million)."""
+
+
 def write_board(spec: BoardSpec, path: str | Path, *, dpi: int = 300) -> list[Path]:
     """Write the board to print: ``<stem>.png`` and ``<stem>.pdf``, both at ``dpi`` and true size.
 
@@ -150,9 +155,23 @@ def write_board(spec: BoardSpec, path: str | Path, *, dpi: int = 300) -> list[Pa
     from PIL import Image
 
     p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
     px_per_square = max(20, int(round(spec.square / 0.0254 * dpi)))
-    board = board_image(spec, px_per_square, margin=PRINT_MARGIN / spec.square)
+    m = int(round(PRINT_MARGIN / spec.square * px_per_square))
+    w, h = spec.squares_x * px_per_square + 2 * m, spec.squares_y * px_per_square + 2 * m
+    if w * h > MAX_BOARD_PIXELS:
+        raise CalibrationError(
+            f"the board would be {w} x {h} px at {dpi} dpi; at most {MAX_BOARD_PIXELS:,} px "
+            "(lower --dpi, --square or --squares)"
+        )
+    try:
+        board = board_image(spec, px_per_square, margin=PRINT_MARGIN / spec.square)
+    except cv2.error:
+        marker_px = spec.marker / spec.square * px_per_square
+        raise CalibrationError(
+            f"the markers are too small to draw: {marker_px:.1f} px each at {dpi} dpi "
+            "(raise --marker or --dpi)"
+        ) from None
+    p.parent.mkdir(parents=True, exist_ok=True)
     strip = np.full((max(12, int(round(0.25 * dpi))), board.shape[1]), 255, np.uint8)
     caption = (
         f"ChArUco {spec.squares_x}x{spec.squares_y}, square {spec.square * 1000:g} mm, marker "

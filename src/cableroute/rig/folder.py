@@ -15,6 +15,7 @@ RealSense), so it can be recorded once on the rig and replayed through the estim
 from __future__ import annotations
 
 import json
+import math
 import re
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -80,16 +81,24 @@ def _scan_dir(folder: Path, suffixes: tuple[str, ...]) -> dict[int, Path]:
 
 def _read_frames_index(path: Path) -> list[tuple[int, float]]:
     out: list[tuple[int, float]] = []
-    for n, line in enumerate(path.read_text().splitlines(), start=1):
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except OSError as exc:
+        raise RecordingError(f"{path}: cannot read ({exc.strerror})") from None
+    except UnicodeDecodeError as exc:
+        raise RecordingError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+    for n, line in enumerate(text.splitlines(), start=1):
         if not line.strip():
             continue
         try:
             row = json.loads(line)
             index, stamp = int(row["index"]), float(row["timestamp"])
-        except (json.JSONDecodeError, KeyError, TypeError, ValueError) as exc:
+        except (json.JSONDecodeError, KeyError, TypeError, ValueError, RecursionError) as exc:
             raise RecordingError(
-                f"{path}:{n}: expected {{'index': int, 'timestamp': float}}, got {line!r}"
+                f"{path}:{n}: expected {{'index': int, 'timestamp': float}}, got {line[:80]!r}"
             ) from exc
+        if not math.isfinite(stamp):
+            raise RecordingError(f"{path}:{n}: timestamp must be a finite number, got {stamp}")
         if out and index <= out[-1][0]:
             raise RecordingError(
                 f"{path}:{n}: frame numbers are not increasing ({index} after {out[-1][0]})"
@@ -143,6 +152,15 @@ def read_rgb(path: Path, intrinsics: CameraIntrinsics) -> NDArray[np.uint8]:
     """(H, W, 3) uint8 RGB of a recorded colour image, checked against the intrinsics' size."""
     import cv2
 
+    from cableroute.perception.image_io import jpeg_is_complete
+
+    if path.suffix.lower() in (".jpg", ".jpeg"):
+        try:
+            complete = jpeg_is_complete(path.read_bytes())
+        except OSError as exc:
+            raise RecordingError(f"{path}: cannot read ({exc.strerror})") from None
+        if not complete:
+            raise RecordingError(f"{path}: a JPEG cut short (truncated?)")
     img = cv2.imread(str(path), cv2.IMREAD_COLOR)
     if img is None:
         raise RecordingError(f"{path}: not a readable image")

@@ -355,15 +355,11 @@ def generated_seed(name: str, prefix: str) -> int:
         ScenarioError: the part after ``prefix`` is not an integer >= 0.
     """
     text = name[len(prefix) :]
-    try:
-        seed = int(text)
-    except ValueError:
-        raise ScenarioError(
-            f"bad generated scenario {name!r}: expected {prefix}<integer seed>"
-        ) from None
-    if seed < 0:
+    if text.startswith("-") and text[1:].isascii() and text[1:].isdigit():
         raise ScenarioError(f"bad generated scenario {name!r}: the seed must be >= 0")
-    return seed
+    if not (text.isascii() and text.isdigit()):  # int() would take " 3", "1_0", "+3"
+        raise ScenarioError(f"bad generated scenario {name!r}: expected {prefix}<integer seed>")
+    return int(text)
 
 
 def load_scenario(path_or_name: str | Path) -> Scenario:
@@ -392,6 +388,8 @@ def load_scenario(path_or_name: str | Path) -> Scenario:
         return generate_scenario(generated_seed(text, GENERATED_PREFIX))
     if isinstance(path_or_name, Path) or text.endswith(".toml") or "/" in text or "\\" in text:
         path = Path(path_or_name)
+        if path.exists() and not path.is_file() and not path.is_dir():
+            raise ScenarioError(f"{path.name}: {str(path)!r} is not a regular file")
         try:
             raw = path.read_bytes()
         except OSError as exc:

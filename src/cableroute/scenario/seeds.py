@@ -42,7 +42,20 @@ scenarios it has not seen."""
 
 def random_benchmark_overlap(seeds: Iterable[int]) -> list[int]:
     """The seeds among ``seeds`` that are scenarios of the README's ``random`` benchmark."""
+    if isinstance(seeds, range) and seeds.step == 1:  # without walking a long range
+        r = RANDOM_BENCHMARK_SEEDS
+        return list(range(max(seeds.start, r.start), min(seeds.stop, r.stop)))
     return [int(s) for s in seeds if int(s) in RANDOM_BENCHMARK_SEEDS]
+
+
+def evaluation_overlap(seeds: range) -> tuple[str, range] | None:
+    """The first held-out suite whose seeds ``seeds`` (step 1) reach into, with the shared
+    seeds, or None."""
+    for suite, held in EVALUATION_SEED_RANGES.items():
+        shared = range(max(seeds.start, held.start), min(seeds.stop, held.stop))
+        if len(shared):
+            return suite, shared
+    return None
 
 
 def hard_seed(index: int) -> int:
@@ -62,6 +75,7 @@ __all__ = [
     "HARD_SEED_BASE",
     "HARD_SEED_SPAN",
     "RANDOM_BENCHMARK_SEEDS",
+    "evaluation_overlap",
     "hard_seed",
     "is_evaluation_seed",
     "random_benchmark_overlap",

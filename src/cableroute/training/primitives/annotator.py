@@ -702,7 +702,8 @@ def generate_dataset(
             "created": time.strftime("%Y-%m-%dT%H:%M:%S"),
         },
     )
-    todo = [int(s) for s in seeds if int(s) not in done_seeds(out)]
+    done = done_seeds(out)
+    todo = [int(s) for s in seeds if int(s) not in done]
     bar = tqdm(total=len(todo), desc="annotate", disable=not progress, unit="seed")
     results: list[dict[str, Any]] = []
     if ray_address is not None:

@@ -231,7 +231,11 @@ def done_seeds(folder: str | Path) -> set[int]:
     folder = Path(folder)
     if not folder.is_dir():
         return set()
-    return {int(p.stem.split("-")[1]) for p in folder.glob("seed-*.json")}
+    return {
+        int(p.stem[len("seed-") :])
+        for p in folder.glob("seed-*.json")
+        if p.stem[len("seed-") :].isascii() and p.stem[len("seed-") :].isdigit()
+    }
 
 
 def load_dataset(folder: str | Path, *, valid_only: bool = True) -> list[Demo]:
