@@ -83,6 +83,11 @@ def test_masks_0_255_0_1_jpeg_and_colour(tmp_path) -> None:
     assert np.mean(read_mask(tmp_path / "mjpg.jpg") != m) < 0.02  # lossy edges only
     cv2.imwrite(str(tmp_path / "empty.png"), np.zeros((20, 30), np.uint8))
     assert not read_mask(tmp_path / "empty.png").any()
+    # an instance mask numbering two cables 1 and 2: both are cable
+    ids = m.astype(np.uint8)
+    ids[10:15] *= 2
+    cv2.imwrite(str(tmp_path / "ids.png"), ids)
+    assert np.array_equal(read_mask(tmp_path / "ids.png"), m)
 
 
 def test_folders_pair_same_named_masks_of_any_suffix(tmp_path) -> None:

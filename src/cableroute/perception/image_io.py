@@ -143,8 +143,9 @@ def read_mask(path: str | Path) -> NDArray[np.bool_]:
     The mask is reduced to one channel (the maximum over colour channels) and a pixel is
     cable when it is above half of the "on" level: 0.5 for masks whose largest value is 1
     (0 / 1 masks), 127.5 for masks whose largest value is at least 128 (0 / 255 masks,
-    lossy JPEG masks; 16-bit masks are scaled first), and half the largest value in between
-    (0 / 6 masks). An all-zero mask is all background.
+    lossy JPEG masks; 16-bit masks are scaled first), and above 0 in between (label maps:
+    0 / 6 masks, or instance masks numbering the cables 1, 2, ...: every cable is cable). An
+    all-zero mask is all background.
 
     Raises:
         PerceptionError: the file is missing or unreadable.
@@ -160,7 +161,7 @@ def read_mask(path: str | Path) -> NDArray[np.bool_]:
     if m.dtype == np.uint16 and m.max() > 255:
         m = (m >> 8).astype(np.uint8)
     top = float(m.max()) if m.size else 0.0
-    return m > (0.5 if top <= 1 else 127.5 if top >= 128 else top / 2.0)
+    return m > (0.5 if top <= 1 else 127.5 if top >= 128 else 0.0)
 
 
 def write_rgb(path: str | Path, rgb: NDArray[np.uint8], *, jpeg_quality: int = 95) -> Path:
