@@ -301,6 +301,15 @@ def test_a_results_folder_keeps_one_execution(tmp_path):
     info = read_info(tmp_path)
     assert info["config"]["execution"] == CONFIG.execution.to_dict()
     assert info["protocol"] == CONFIG.protocol()
+    # a folder recorded before an option existed resumes: it ran with the option's default
+    path = tmp_path / "eval_info.json"
+    older = json.loads(path.read_text())
+    del older["config"]["execution"]["retry_fallback"]
+    path.write_text(json.dumps(older))
+    more = grid(["paper-1"], ["rule"], trials=2)
+    run_evaluation(
+        CONFIG, tmp_path, specs=more, backend="inline", episode_fn=fake_episode, progress=False
+    )
 
 
 def test_a_raised_count_becomes_the_folders_protocol(tmp_path):

@@ -39,6 +39,7 @@ from cableroute.evaluation.results import (
     write_info,
 )
 from cableroute.evaluation.trials import TrialSpec, resolve_scenario
+from cableroute.execution.config import ExecutionConfig
 
 
 @dataclass(frozen=True)
@@ -106,6 +107,18 @@ def weights_in_use(policies: set[str], weights: str | None = None) -> dict[str, 
     return out
 
 
+def _comparable(key: str, value: Any) -> Any:
+    """A recorded setting in a form that compares across versions: an execution config read
+    back through :meth:`ExecutionConfig.from_dict` (an option added since reads as its
+    default, which is how the older trials ran)."""
+    if key != "execution" or not isinstance(value, dict):
+        return value
+    try:
+        return ExecutionConfig.from_dict(value).to_dict()
+    except (CableRouteError, TypeError, ValueError):
+        return value
+
+
 def check_same_execution(info: dict[str, Any], settings: dict[str, Any], where: Path) -> None:
     """Refuse to add trials to a results folder made with another execution or other weights.
 
@@ -119,7 +132,7 @@ def check_same_execution(info: dict[str, Any], settings: dict[str, Any], where: 
             "use another --out folder"
         )
     for key in ("execution", "weights"):
-        if old.get(key) != settings.get(key):
+        if _comparable(key, old.get(key)) != _comparable(key, settings.get(key)):
             raise CableRouteError(
                 f"{where}: its trials ran with another {key} setting; use another --out folder"
             )
