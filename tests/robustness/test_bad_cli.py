@@ -49,6 +49,17 @@ CASES: list[tuple[str, list[str], str]] = [
         ],
         "--retry-fallback heatmap: no heatmap weights",
     ),
+    (
+        "route-open-retry-budget",
+        ["route", "default", "--loop", "open", "--retry-budget", "3"],
+        "--retry-budget applies to the closed loop only",
+    ),
+    (
+        "route-weights-unused",
+        ["route", "default", "--policy", "rule", "--weights", "{data}"],
+        "no learned policy here uses it (rule, no learned fallback)",
+    ),
+    ("route-json-empty", ["route", "default", "--json", ""], "--json: expected a path"),
     # demo
     ("demo-out-dot", ["demo", "--out", "."], "expected a file prefix"),
     ("demo-out-under-file", ["demo", "--out", "{precious}/demo"], "is a file"),
@@ -58,6 +69,16 @@ CASES: list[tuple[str, list[str], str]] = [
         "demo-far-off-fallback-no-weights",
         ["demo", "--policy", "rule", "--far-off-fallback", "heatmap", "--weights", "{data}"],
         "--far-off-fallback heatmap: no heatmap weights",
+    ),
+    (
+        "demo-ground-truth-min-confidence",
+        ["demo", "--perception", "ground_truth", "--min-confidence", "0.5"],
+        "--min-confidence has no effect with --perception ground_truth",
+    ),
+    (
+        "demo-open-retry-fallback",
+        ["demo", "--loop", "open", "--retry-fallback", "rule"],
+        "--retry-fallback applies to the closed loop only",
     ),
     # scene, plan
     ("scene-seed-negative", ["scene", "default", "--seed", "-1"], "--seed: must be >= 0"),
@@ -89,6 +110,51 @@ CASES: list[tuple[str, list[str], str]] = [
     ("eval-cable-unknown", [*EVAL, "--cables", "hose"], "unknown cable preset 'hose'"),
     ("eval-seed-negative", [*EVAL, "--seed", "-1"], "--seed: must be >= 0"),
     ("eval-perception", [*EVAL, "--perception", "xray"], "invalid choice: 'xray'"),
+    # eval: options that would be ignored
+    ("eval-count-table1", ["eval", "table1", "--count", "5"], "--count applies to the random"),
+    ("eval-count-custom", [*EVAL, "--count", "5"], "custom has a fixed set of scenarios"),
+    ("eval-fixtures-hard", ["eval", "hard", "--fixtures", "2-3"], "to the random suite only"),
+    ("eval-fixtures-table2", ["eval", "table2", "--fixtures", "3"], "to the random suite only"),
+    (
+        "eval-scenarios-random",
+        ["eval", "random", "--scenarios", "paper-1", "--list"],
+        "--scenarios does not apply to the random suite",
+    ),
+    ("eval-ray-address-local", [*EVAL, "--ray-address", "auto"], "needs --backend ray"),
+    (
+        "eval-workers-inline",
+        [*EVAL, "--backend", "inline", "--workers", "2"],
+        "--workers does not apply to --backend inline",
+    ),
+    (
+        "eval-workers-ray-cluster",
+        [*EVAL, "--backend", "ray", "--ray-address", "auto", "--workers", "2"],
+        "a Ray cluster (--ray-address) has its own",
+    ),
+    ("eval-out-empty", [*EVAL, "--out", ""], "--out: expected a path, got ''"),
+    ("eval-out-empty-list", [*EVAL, "--out", "", "--list"], "--out: expected a path"),
+    (
+        "eval-open-retry-budget",
+        [*EVAL, "--loop", "open", "--retry-budget", "3"],
+        "--retry-budget applies to the closed loop only, not --loop open",
+    ),
+    (
+        "eval-open-no-confirm-route",
+        [*EVAL, "--loop", "open", "--no-confirm-route"],
+        "--no-confirm-route applies to the closed loop only",
+    ),
+    (
+        "eval-ground-truth-min-confidence",
+        [*EVAL, "--perception", "ground_truth", "--min-confidence", "0"],
+        "--min-confidence has no effect with --perception ground_truth",
+    ),
+    ("eval-weights-unused", [*EVAL, "--weights", "{data}"], "no learned policy here uses it"),
+    ("eval-throughput-suite", ["eval", "--throughput", "table1"], "a suite name does not apply"),
+    (
+        "eval-throughput-out",
+        ["eval", "--throughput", "--out", "out/t"],
+        "--throughput runs its own fixed set (paper-1..4, 1 and 2 local workers): --out",
+    ),
     # report
     ("report-missing", ["report", "nowhere"], "no results file"),
     ("report-foreign-file", ["report", "{precious}"], "not a cableroute results file"),
@@ -227,6 +293,79 @@ CASES: list[tuple[str, list[str], str]] = [
     ),
     ("train-prim-seed", ["train", "primitives", "{data}", "--seed", "-1"], "--seed: must be >= 0"),
     ("train-out-file", ["train", "primitives", "{data}", "--out", "{precious}"], "is a file"),
+    ("train-out-empty", ["train", "primitives", "{data}", "--out", ""], "expected a path"),
+    (
+        "train-seg-hsv-data",
+        [
+            "train",
+            "segmentation",
+            "--data",
+            "{data}",
+            "--out",
+            "out/u",
+            "--hsv",
+            "0",
+            "9",
+            "9",
+            "9",
+        ],
+        "--hsv labels frames: it applies to --frames, or to --data with --make-masks",
+    ),
+    (
+        "train-seg-every-make-masks",
+        [
+            "train",
+            "segmentation",
+            "--data",
+            "{data}",
+            "--out",
+            "out/u",
+            "--make-masks",
+            "--every",
+            "2",
+        ],
+        "--every applies to --frames only",
+    ),
+    (
+        "train-seg-gt-data",
+        ["train", "segmentation", "--data", "{data}", "--out", "out/u", "--gt", "{data}"],
+        "--gt applies to --frames only",
+    ),
+    (
+        "train-seg-background-data",
+        ["train", "segmentation", "--data", "{data}", "--out", "out/u", "--background", "median"],
+        "--background applies to --frames only",
+    ),
+    (
+        "train-seg-repeats-frames",
+        ["train", "segmentation", "--frames", "{data}", "--out", "out/u", "--repeats", "2"],
+        "--repeats applies to --data only",
+    ),
+    (
+        "train-seg-no-resume-frames",
+        ["train", "segmentation", "--frames", "{data}", "--out", "out/u", "--no-resume"],
+        "--no-resume applies to --data only",
+    ),
+    (
+        "train-seg-workers-frames",
+        ["train", "segmentation", "--frames", "{data}", "--out", "out/u", "--workers", "4"],
+        "--workers applies to --data only",
+    ),
+    (
+        "train-pipeline-eval-count",
+        ["train", "pipeline", "--out", "out/p", "--suites", "table1", "--eval-count", "5"],
+        "--eval-count applies to the random and hard suites; --suites is table1",
+    ),
+    (
+        "train-pipeline-eval-trials",
+        ["train", "pipeline", "--out", "out/p", "--suites", "hard", "--eval-trials", "2"],
+        "--eval-trials applies to the table1 and table2 suites",
+    ),
+    (
+        "train-pipeline-workers-ray",
+        ["train", "pipeline", "--out", "out/p", "--ray-address", "auto", "--workers", "4"],
+        "--workers does not apply to the Ray cluster",
+    ),
     # segment
     ("segment-missing", ["segment", "nowhere"], "nowhere not found"),
     ("segment-empty-folder", ["segment", "{data}"], "no images"),
@@ -246,9 +385,20 @@ CASES: list[tuple[str, list[str], str]] = [
     ("annotate-advance", ["annotate", "--out", "out/a", "--advance-prob", "2"], "must be <= 1"),
     (
         "annotate-visit-weights",
-        ["annotate", "--out", "out/a", "--visit-weights", "nowhere"],
+        ["annotate", "--out", "out/a", "--visit-policy", "heatmap", "--visit-weights", "nowhere"],
         "no such folder",
     ),
+    (
+        "annotate-visit-weights-rule",
+        ["annotate", "--out", "out/a", "--visit-weights", "{data}"],
+        "--visit-weights is for a learned --visit-policy",
+    ),
+    (
+        "annotate-workers-ray-cluster",
+        ["annotate", "--out", "out/a", "--ray-address", "auto", "--workers", "3"],
+        "--workers does not apply to the Ray cluster at --ray-address auto",
+    ),
+    ("annotate-out-empty", ["annotate", "--out", ""], "--out: expected a path, got ''"),
     ("annotate-out-file", ["annotate", "--out", "{precious}"], "is a file"),
     (
         "annotate-seeds-huge",

@@ -161,20 +161,44 @@ SEGMENT = [
         ["ds", "--out", "ds"],
         "is where --out ds writes its masks",
     ),
+    (
+        "unreadable-single-image",
+        lambda root: (root / "in").mkdir() or (root / "in" / "a.png").write_bytes(b"not a png"),
+        ["in/a.png", "--out", "res"],
+        "could not read image",
+    ),
+    (
+        "every-on-images",
+        lambda root: _png(root / "in" / "a.png", IMG),
+        ["in/a.png", "--out", "res", "--every", "2"],
+        "--every applies to a video",
+    ),
+    (
+        "resume-on-video",
+        lambda root: (root / "in").mkdir() or (root / "in" / "a.mp4").write_bytes(b"x"),
+        ["in/a.mp4", "--out", "res", "--resume"],
+        "--resume applies to images",
+    ),
+    (
+        "out-empty",
+        lambda root: _png(root / "in" / "a.png", IMG),
+        ["in/a.png", "--out", ""],
+        "--out: expected a path, got ''",
+    ),
 ]
 
 
 @pytest.mark.parametrize("case", SEGMENT, ids=[c[0] for c in SEGMENT])
 def test_segment_refuses_bad_images_and_overwrites(case, sandbox, capsys):
-    """One line, exit 2, and no file changed (neither the inputs nor ground truth; a single
-    unreadable image may leave the empty output folder ``res``)."""
+    """One line, exit 2, and no file changed (neither the inputs nor ground truth), nothing
+    made: a single unreadable image leaves no empty output folder behind."""
     from conftest import assert_refused, changed, run_cli, snapshot
 
     _, setup, argv, phrase = case
     setup(sandbox)
     before = snapshot(sandbox)
     assert_refused(run_cli(["segment", *argv, "--edges", "none"], capsys), phrase)
-    assert changed(before, snapshot(sandbox), allowed=("res",)) == []
+    assert changed(before, snapshot(sandbox), allowed=()) == []
 
 
 def test_segment_resume_remakes_a_stale_mask(sandbox, capsys):

@@ -11,12 +11,14 @@ import io
 import json
 import os
 import platform
+import shutil
 import signal
 import subprocess
 import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 from conftest import assert_refused, changed, run_cli, snapshot
 from robust_fakes import quick_episode
@@ -351,6 +353,198 @@ def test_dataset_folder_with_stray_seed_files(tmp_path):
     """Files named like a seed summary but without a number are not seeds (no traceback)."""
     from cableroute.training.primitives.dataset import done_seeds
 
-    for name in ("seed-12.json", "seed-x.json", "seed-.json", "seed-1-2.json", "seed-\u0663.json"):
+    names = ("seed-12.json", "seed-x.json", "seed-.json", "seed-1-2.json", "seed-\u0663.json")
+    for name in (*names, "seed-000013.json.tmp"):  # the last: a summary being written
         (tmp_path / name).write_text("{}")
     assert done_seeds(tmp_path) == {12}
+
+
+# Damaged resume folders: a truncated, empty or foreign file where a resumed run reads its own.
+# Each is named in one line, or skipped with a note; finished results are never lost.
+
+
+def _cut(data: bytes) -> bytes:
+    return data[: len(data) // 2]
+
+
+# (id, how eval_info.json is spoiled)
+DAMAGED_INFO = [
+    ("empty", lambda b: b""),
+    ("cut-short", _cut),
+    ("nul-bytes", lambda b: b"\0" * len(b)),
+    ("first-bytes", lambda b: b[:3]),
+]
+
+
+@pytest.mark.parametrize("case", DAMAGED_INFO, ids=[c[0] for c in DAMAGED_INFO])
+def test_damaged_eval_info_is_named_and_the_results_are_kept(case, sandbox, capsys):
+    """``eval --out`` of a folder whose ``eval_info.json`` an interrupted write left empty or cut
+    short says so (not "use another --out folder", which would strand the finished trials),
+    changes nothing, and resumes every finished trial once the file is removed."""
+    out = sandbox / "eval"
+    evaluate(out)
+    info = out / INFO_NAME
+    info.write_bytes(case[1](info.read_bytes()))
+    before = snapshot(sandbox)
+    argv = ["eval", "custom", "--scenarios", "paper-1", "--policy", "rule", "--trials", "1"]
+    argv += ["--backend", "inline", "--no-progress", "--out", str(out)]
+    assert_refused(run_cli(argv, capsys), "is damaged (empty or cut short")
+    assert changed(before, snapshot(sandbox), allowed=()) == []
+    info.unlink()
+    assert (evaluate(out).n_already, len(read_results(out).rows)) == (3, 3)
+
+
+def _demo_folder(path: Path, seeds: list[int]) -> Path:
+    from tests.training.primitives.test_train import _folder
+
+    return _folder(path, seeds)
+
+
+def _torch_bytes(obj: object) -> bytes:
+    import torch
+
+    buf = io.BytesIO()
+    torch.save(obj, buf)
+    return buf.getvalue()
+
+
+def _without(key: str):
+    def spoil(data: bytes) -> bytes:
+        import torch
+
+        ck = torch.load(io.BytesIO(data), weights_only=False)
+        del ck[key]
+        return _torch_bytes(ck)
+
+    return spoil
+
+
+# (id, how checkpoint.pt is spoiled, phrase of the note)
+DAMAGED_PRIMITIVE_CHECKPOINTS = [
+    ("empty", lambda b: b"", "checkpoint.pt: unreadable (EOFError"),
+    ("cut-short", _cut, "checkpoint.pt: unreadable (RuntimeError"),
+    ("text", lambda b: b"hello", "checkpoint.pt: unreadable"),
+    ("a-list", lambda b: _torch_bytes([1, 2]), "checkpoint.pt: not a training checkpoint"),
+    ("no-optimizer", _without("optimizer"), "checkpoint.pt: unusable (KeyError"),
+    ("no-history", _without("history"), "checkpoint.pt: unusable (KeyError"),
+]
+
+
+@pytest.fixture(scope="module")
+def primitive_run(tmp_path_factory):
+    """Demonstrations and a finished 2-epoch training run on them (its checkpoint)."""
+    root = tmp_path_factory.mktemp("prim")
+    data = _demo_folder(root / "data", [1, 2, 3, 4])
+    opts = dict(model="regression", epochs=2, size=16, progress=False, command="test")
+    from cableroute.training.primitives.train import train_primitives
+
+    desc = train_primitives(data, root / "run", **opts)
+    return data, root / "run", opts, desc
+
+
+@pytest.mark.parametrize(
+    "case", DAMAGED_PRIMITIVE_CHECKPOINTS, ids=[c[0] for c in DAMAGED_PRIMITIVE_CHECKPOINTS]
+)
+def test_damaged_primitive_checkpoint_trains_afresh_with_a_note(case, primitive_run, tmp_path):
+    """``train primitives`` on a folder whose checkpoint is damaged names it on stderr and
+    trains afresh, exactly as a first run (a partly loaded state is not kept)."""
+    import contextlib
+
+    from cableroute.training.primitives.train import train_primitives
+
+    data, run, opts, first = primitive_run
+    out = tmp_path / "run"
+    shutil.copytree(run, out)
+    ck = out / "checkpoint.pt"
+    ck.write_bytes(case[1](ck.read_bytes()))
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        desc = train_primitives(data, out, **opts)
+    assert case[2] in err.getvalue() and "training regression afresh" in err.getvalue()
+    assert desc["resumed_from_epoch"] == 0 and desc["sha256"] == first["sha256"]
+    assert not list(out.glob("*.tmp"))
+
+
+def _npy(path: Path) -> None:
+    buf = io.BytesIO()
+    np.save(buf, np.zeros(3))
+    path.write_bytes(buf.getvalue())
+
+
+def _npz_without_pick(path: Path) -> None:
+    from tests.training.primitives.test_annotator import _fake_demo
+
+    arrays = {k: v for k, v in _fake_demo(1).items() if k != "pick"}
+    with open(path, "wb") as fh:
+        np.savez(fh, format_version=1, **arrays)
+
+
+# (id, how one demonstration file is spoiled, phrase of the refusal)
+DAMAGED_DEMOS = [
+    ("empty", lambda p: p.write_bytes(b""), "cannot read demonstration"),
+    ("cut-short", lambda p: p.write_bytes(_cut(p.read_bytes())), "cannot read demonstration"),
+    ("bare-npy", _npy, "cannot read demonstration"),
+    ("no-pick", _npz_without_pick, "demonstration without 'pick'"),
+]
+
+
+@pytest.mark.parametrize("case", DAMAGED_DEMOS, ids=[c[0] for c in DAMAGED_DEMOS])
+def test_damaged_demonstration_is_named(case, sandbox, capsys):
+    """``train primitives`` on a dataset with a damaged ``demo-*.npz`` names the file (one
+    line, exit 2) instead of a numpy or zipfile traceback; nothing is written."""
+    data = _demo_folder(sandbox / "data", [1, 2, 3])
+    bad = sorted(data.glob("demo-*.npz"))[0]
+    case[1](bad)
+    before = snapshot(sandbox)
+    argv = ["train", "primitives", "data", "--model", "regression", "--epochs", "1"]
+    argv += ["--canvas-size", "16", "--no-progress", "--out", "run"]
+    result = run_cli(argv, capsys)
+    assert_refused(result, case[2])
+    assert bad.name in result.err
+    assert changed(before, snapshot(sandbox), allowed=()) == []
+
+
+SEG_TINY = dict(batch_size=4, lr=1e-2, image_size=(48, 64), base=4, depth=2, progress=False)
+
+
+@pytest.fixture(scope="module")
+def segmentation_run(tmp_path_factory):
+    """A tiny segmentation data set and a 2-epoch run on it (``epoch_001.pt``, ``epoch_002.pt``)."""
+    from cableroute.training.segmentation.data import generate_synthetic
+    from cableroute.training.segmentation.train import train_segmentation
+
+    root = tmp_path_factory.mktemp("seg")
+    generate_synthetic(root / "data", 12, seed=0, shape=(72, 96))
+    train_segmentation(root / "data", root / "run", epochs=2, seed=1, threads=1, **SEG_TINY)
+    return root / "data", root / "run"
+
+
+# (id, how the newest checkpoint epoch_002.pt is spoiled, phrase of the note)
+DAMAGED_SEG_CHECKPOINTS = [
+    ("empty", lambda b: b"", "cannot read checkpoint"),
+    ("cut-short", _cut, "cannot read checkpoint"),
+    ("no-config", _without("config"), "an incomplete segmentation checkpoint (missing"),
+    ("history-list", lambda b: _torch_bytes({"format_version": 1, "history": []}), "incomplete"),
+]
+
+
+@pytest.mark.parametrize(
+    "case", DAMAGED_SEG_CHECKPOINTS, ids=[c[0] for c in DAMAGED_SEG_CHECKPOINTS]
+)
+def test_damaged_segmentation_checkpoint_resumes_from_the_one_before(
+    case, segmentation_run, tmp_path, capsys
+):
+    """``train segmentation`` whose newest checkpoint is damaged names it, skips it and
+    resumes from the newest readable one (no ``KeyError`` or torch traceback)."""
+    from cableroute.training.segmentation.train import train_segmentation
+
+    data, run = segmentation_run
+    out = tmp_path / "run"
+    shutil.copytree(run, out)
+    ck = out / "checkpoints" / "epoch_002.pt"
+    ck.write_bytes(case[1](ck.read_bytes()))
+    capsys.readouterr()
+    rep = train_segmentation(data, out, epochs=3, seed=1, threads=1, **SEG_TINY)
+    err = capsys.readouterr().err
+    assert "skipping damaged checkpoint" in err and case[2] in err and "epoch_002.pt" in err
+    assert rep.start_epoch == 1 and len(rep.train_loss) == 3

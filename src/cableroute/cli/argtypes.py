@@ -88,6 +88,18 @@ def _probe_folder(folder: Path, option: str, path: str) -> None:
     os.unlink(probe)
 
 
+def not_blank(path: str | os.PathLike[str], option: str) -> None:
+    """Refuse an empty or blank path (``--out ""`` would write into the current folder)."""
+    if not str(path).strip():
+        raise CableRouteError(f"{option}: expected a path, got {str(path)!r}")
+
+
+def given(args: argparse.Namespace, name: str, default: object = None) -> bool:
+    """Whether option ``name`` (its ``dest``) holds other than ``default``, its value when not
+    given: an option set to its default changes nothing, whatever the other options say."""
+    return getattr(args, name, default) != default
+
+
 def output_file(path: str | None, option: str, suffixes: tuple[str, ...]) -> Path | None:
     """Check an output file before any work: its extension, not a folder, writable.
 
@@ -104,6 +116,7 @@ def output_file(path: str | None, option: str, suffixes: tuple[str, ...]) -> Pat
     """
     if path is None:
         return None
+    not_blank(path, option)
     p = Path(path)
     if p.suffix.lower() not in suffixes:
         raise CableRouteError(
@@ -124,6 +137,7 @@ def output_folder(path: str | os.PathLike[str], option: str) -> Path:
     Raises:
         CableRouteError: one line saying what is wrong.
     """
+    not_blank(path, option)
     p = Path(path)
     if p.exists() and not p.is_dir():
         raise CableRouteError(f"{option} {path}: is a file; {option} names a folder")
@@ -131,4 +145,13 @@ def output_folder(path: str | os.PathLike[str], option: str) -> Path:
     return p
 
 
-__all__ = ["output_file", "output_folder", "positive", "real", "seed", "whole"]
+__all__ = [
+    "given",
+    "not_blank",
+    "output_file",
+    "output_folder",
+    "positive",
+    "real",
+    "seed",
+    "whole",
+]

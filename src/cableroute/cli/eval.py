@@ -34,6 +34,9 @@ from cableroute.core.errors import CableRouteError
 
 HELP = "run an evaluation suite (table1, table2, random, hard, custom), resumable"
 
+DEFAULT_FIXTURES = (2, 6)
+"""``--fixtures`` when not given (the random suite's range, ``DEFAULT_RANDOM_FIXTURES``)."""
+
 
 def _csv(text: str | None) -> list[str] | None:
     if text is None:
@@ -97,7 +100,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--fixtures",
         type=_fixtures,
-        default=(2, 6),
+        default=DEFAULT_FIXTURES,
         help="random suite: fixtures per scenario, LO-HI",
     )
     p.add_argument(
@@ -175,6 +178,75 @@ def _stop_on_sigterm() -> Iterator[None]:
         signal.signal(signal.SIGTERM, previous)
 
 
+def _check_applicable(args: argparse.Namespace, suite: str) -> None:
+    """Refuse options that would be ignored with this suite and backend (one line saying where
+    they apply).
+
+    Raises:
+        CableRouteError: an empty ``--out``; ``--count``, ``--fixtures`` or ``--scenarios``
+            where the suite does not take them; ``--ray-address`` without ``--backend ray``; ``--workers`` with the
+            inline backend or a Ray cluster.
+    """
+    if args.out is not None:
+        argtypes.not_blank(args.out, "--out")  # before --list: "" is never a folder
+    if args.count is not None and suite not in ("random", "hard"):
+        raise CableRouteError(
+            f"--count applies to the random and hard suites; {suite} has a fixed set of "
+            "scenarios (use --trials for more seeds)"
+        )
+    if argtypes.given(args, "fixtures", DEFAULT_FIXTURES) and suite != "random":
+        raise CableRouteError(f"--fixtures applies to the random suite only, not to {suite}")
+    if args.scenarios and suite in ("random", "hard"):
+        raise CableRouteError(
+            f"--scenarios does not apply to the {suite} suite: it generates its scenarios "
+            "(use --count and --seed, or the custom suite)"
+        )
+    if args.ray_address is not None and args.backend != "ray":
+        raise CableRouteError(
+            f"--ray-address needs --backend ray (the {args.backend} backend does not use Ray)"
+        )
+    if args.workers is not None and args.backend == "inline":
+        raise CableRouteError("--workers does not apply to --backend inline (one trial at a time)")
+    if args.workers is not None and args.ray_address is not None:
+        raise CableRouteError(
+            "--workers sets the CPUs of a local Ray instance; a Ray cluster (--ray-address) "
+            "has its own"
+        )
+
+
+def _check_throughput(args: argparse.Namespace) -> None:
+    """Refuse options ``--throughput`` ignores: it runs its own fixed set on local workers.
+
+    Raises:
+        CableRouteError: a suite or a suite option given with ``--throughput``.
+    """
+    ignored = [
+        name
+        for name, default in (
+            ("suite", None),
+            ("out", None),
+            ("scenarios", None),
+            ("cables", None),
+            ("count", None),
+            ("fixtures", DEFAULT_FIXTURES),
+            ("backend", "local"),
+            ("workers", None),
+            ("ray_address", None),
+            ("list", False),
+            ("perception", options.DEFAULT_PERCEPTION),
+            ("loop", options.DEFAULT_LOOP),
+            ("weights", None),
+        )
+        if argtypes.given(args, name, default)
+    ]
+    if ignored:
+        what = "a suite name" if ignored[0] == "suite" else "--" + ignored[0].replace("_", "-")
+        raise CableRouteError(
+            f"--throughput runs its own fixed set (paper-1..4, 1 and 2 local workers): "
+            f"{what} does not apply (it takes --policy, --trials and --seed)"
+        )
+
+
 def _throughput(args: argparse.Namespace) -> int:
     from cableroute.evaluation.harness import measure_throughput, throughput_config
 
@@ -203,6 +275,7 @@ def run(args: argparse.Namespace) -> int:
     from cableroute.evaluation.results import results_dir
 
     if args.throughput:
+        _check_throughput(args)
         return _throughput(args)
     suite = args.suite or ("custom" if args.scenarios else None)
     if suite is None:
@@ -211,6 +284,7 @@ def run(args: argparse.Namespace) -> int:
         )
     if suite == "custom" and not args.scenarios:
         raise CableRouteError("the custom suite needs --scenarios (comma-separated names or files)")
+    _check_applicable(args, suite)
     config = EvalConfig.for_suite(
         suite,
         scenarios=_csv(args.scenarios),
@@ -225,13 +299,14 @@ def run(args: argparse.Namespace) -> int:
         execution=options.execution_config(args, reach_guard=bool(args.reach_guard)),
         weights=options.weights_folder(args),
     )
+    options.check_applicable(args, config.policies, loops=config.loops)
     specs = config.specs()
     if args.list:
         for s in specs:
             print(s.id)
         print(f"{len(specs)} trials", file=sys.stderr)
         return 0
-    out = args.out or default_out(suite)
+    out = default_out(suite) if args.out is None else args.out
     FolderLock(results_dir(argtypes.output_folder(out, "--out"))).check()
     options.check_fallbacks(config.execution, config.weights)
     check_scenarios(specs)

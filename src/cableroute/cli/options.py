@@ -234,6 +234,57 @@ def check_fallbacks(config: ExecutionConfig, weights: str | None) -> None:
             raise CableRouteError(f"{option} {name}: {why}")
 
 
+def check_applicable(
+    args: argparse.Namespace, policies: tuple[str, ...], *, loops: tuple[str, ...]
+) -> None:
+    """Refuse shared options that would change nothing given the others (``route``, ``demo``,
+    ``eval``): an option set to its default is always accepted.
+
+    Args:
+        args: the parsed options.
+        policies: the policies the episodes run (the suite's, for ``eval``; empty: chosen
+            from ``--weights``, which then always applies).
+        loops: the loop modes the episodes run.
+
+    Raises:
+        CableRouteError: a closed-loop option with only open-loop episodes,
+            ``--min-confidence`` with only ground-truth perception, or ``--weights`` when no
+            policy and no fallback is learned.
+    """
+    from cableroute.primitives.registry import policy_entry
+
+    if "closed" not in loops:
+        for name, default in (
+            ("retry_budget", DEFAULT_RETRY_BUDGET),
+            ("confirm_route", DEFAULT_CONFIRM_ROUTE),
+        ):
+            if argtypes.given(args, name, default):
+                flag = "--" + name.replace("_", "-")
+                if name == "confirm_route":
+                    flag = "--no-confirm-route"
+                raise CableRouteError(f"{flag} applies to the closed loop only, not --loop open")
+        if _policy_option(getattr(args, "retry_fallback", "none")):
+            raise CableRouteError(
+                "--retry-fallback applies to the closed loop only, not --loop open"
+            )
+    if args.perception == "ground_truth" and argtypes.given(
+        args, "min_confidence", DEFAULT_MIN_CONFIDENCE
+    ):
+        raise CableRouteError(
+            "--min-confidence has no effect with --perception ground_truth (the true state is "
+            "always confident)"
+        )
+    if args.weights is not None and policies:
+        used = [*policies, getattr(args, "far_off_fallback", "none")]
+        if "closed" in loops:
+            used.append(getattr(args, "retry_fallback", "none"))
+        if not any(policy_entry(n).learned for n in used if _policy_option(n)):
+            raise CableRouteError(
+                f"--weights {args.weights}: no learned policy here uses it "
+                f"({', '.join(policies)}, no learned fallback)"
+            )
+
+
 def _policy_option(value: str) -> str:
     """A policy-naming option's value: ``""`` for none, else a registered name (checked)."""
     from cableroute.primitives.registry import policy_entry

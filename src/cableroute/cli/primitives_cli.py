@@ -35,6 +35,9 @@ ANNOTATE_HELP = "generate demonstrations for the learned primitives by trial in 
 TRAIN_HELP = "train the heatmap / regression primitive networks"
 
 
+DEFAULT_WORKERS = 2
+"""``annotate --workers`` when not given."""
+
 MAX_SEEDS = 1_000_000
 """Most annotator seeds one ``annotate`` run may take (weeks of simulation on one core)."""
 
@@ -78,7 +81,10 @@ def add_annotate_arguments(p: argparse.ArgumentParser) -> None:
         "random benchmark's scenarios, 1000000-1999999 the held-out hard suite's)",
     )
     p.add_argument(
-        "--workers", type=argtypes.positive, default=2, help="local worker processes (default 2)"
+        "--workers",
+        type=argtypes.positive,
+        default=None,
+        help=f"local worker processes (default {DEFAULT_WORKERS}; the CPUs of --ray-address local)",
     )
     p.add_argument(
         "--ray-address", default=None, help="run on a Ray cluster (auto, host:port, or local)"
@@ -150,6 +156,16 @@ def run_annotate(args: argparse.Namespace) -> int:
             "unseen scenarios. Seeds 10000-999999 and from 2000000 up are free.",
             file=sys.stderr,
         )
+    if args.visit_weights and args.visit_policy == "rule":
+        raise CableRouteError(
+            "--visit-weights is for a learned --visit-policy (heatmap or regression); the "
+            "rule policy has no weights"
+        )
+    if args.workers is not None and args.ray_address not in (None, "local"):
+        raise CableRouteError(
+            f"--workers does not apply to the Ray cluster at --ray-address {args.ray_address} "
+            "(it has its own CPUs; --ray-address local takes --workers)"
+        )
     if args.visit_weights and not Path(args.visit_weights).is_dir():
         raise CableRouteError(f"--visit-weights {args.visit_weights}: no such folder")
     if args.visit_policy != "rule":
@@ -171,7 +187,7 @@ def run_annotate(args: argparse.Namespace) -> int:
         args.out,
         seeds,
         config=cfg,
-        workers=args.workers,
+        workers=DEFAULT_WORKERS if args.workers is None else args.workers,
         ray_address=args.ray_address,
         progress=not args.no_progress,
     )

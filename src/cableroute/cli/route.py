@@ -83,6 +83,7 @@ def run(args: argparse.Namespace) -> int:
     policy = options.single_policy(args)
     config = options.execution_config(args)  # a bad option fails here, before the episode
     options.check_fallbacks(config, options.weights_folder(args))
+    options.check_applicable(args, (policy,) if args.policy else (), loops=(args.loop,))
     print(
         f"routing {args.scenario} (seed {args.seed}): {options.describe(policy, args)} ...",
         file=sys.stderr,

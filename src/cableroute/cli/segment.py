@@ -182,6 +182,10 @@ def run(args: argparse.Namespace) -> int:
     from cableroute.perception.segmenter import Segmenter
 
     kind, files, gt = _inputs(args)
+    if kind == "video" and args.resume:
+        raise PerceptionError("--resume applies to images; a video is segmented in full")
+    if kind == "images" and args.every != 1:
+        raise PerceptionError("--every applies to a video; for images, give the ones to segment")
     if gt is not None and not gt.is_dir():
         raise PerceptionError(f"ground-truth folder {gt} not found")
     if args.weights is not None and not Path(args.weights).is_file():
@@ -200,10 +204,10 @@ def run(args: argparse.Namespace) -> int:
         if not 0.0 < args.threshold < 1.0:
             raise PerceptionError(f"--threshold: must be < 1, got {args.threshold:g}")
         seg.threshold = float(args.threshold)
-    out = Path(args.out)
-    (out / "masks").mkdir(parents=True, exist_ok=True)
+    out = Path(args.out)  # made by the first mask written: a failed read leaves nothing
 
     if kind == "video":
+        (out / "masks").mkdir(parents=True, exist_ok=True)
         import imageio.v2 as imageio
 
         video = files[0]

@@ -29,8 +29,12 @@ import argparse
 import shlex
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from cableroute.cli import argtypes
+
+if TYPE_CHECKING:
+    from cableroute.training.pipeline import PipelineConfig
 
 HELP = "train the segmentation U-Net or the learned primitives"
 
@@ -210,6 +214,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     seg.add_argument("--threads", type=argtypes.whole(1, 64), default=2, help="torch threads")
     seg.add_argument("--no-resume", action="store_true", help="start from scratch")
+    seg.set_defaults(
+        _seg_defaults={d: seg.get_default(d) for d in (*_DATA_ONLY, *_FRAMES_ONLY, *_LABELLING)}
+    )
     pipe = sub.add_parser(
         "pipeline",
         help="annotation -> training -> DAgger rounds -> evaluation, resumable, with a manifest",
@@ -222,6 +229,66 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         add_train_arguments(prim)
     except ImportError:  # pragma: no cover - learned primitives not installed
         pass
+
+
+_DATA_ONLY = (
+    "make_masks",
+    "no_resume",
+    "image_size",
+    "crop",
+    "scale_range",
+    "unshuffle",
+    "base",
+    "depth",
+    "decoder_convs",
+    "repeats",
+    "cable_bias",
+    "p_recolor",
+    "p_hue",
+    "p_background",
+    "workers",
+)
+"""``train segmentation`` options that ``--frames`` ignores (its recipe fixes them: the
+architecture of the starting weights, its own augmentation, one loader process, no resume)."""
+
+_FRAMES_ONLY = ("every", "net_labels", "gt", "background")
+"""Labelling options for ``--frames`` only (``--data --make-masks`` labels every frame)."""
+
+_LABELLING = ("cable_color", "colors", "hsv")
+"""Colour-filter options: ``--frames``, or ``--data`` with ``--make-masks``."""
+
+
+def _check_segmentation_options(args: argparse.Namespace) -> None:
+    """Refuse ``train segmentation`` options that the chosen source (``--data`` or
+    ``--frames``) ignores, with a line saying where they apply.
+
+    Raises:
+        CableRouteError: such an option set to other than its default.
+    """
+    from cableroute.core.errors import CableRouteError
+
+    defaults = args._seg_defaults
+
+    def first(names: tuple[str, ...]) -> str | None:
+        hit = next((n for n in names if argtypes.given(args, n, defaults[n])), None)
+        return None if hit is None else "--" + hit.replace("_", "-")
+
+    if args.frames is not None:
+        flag = first(_DATA_ONLY)
+        if flag:
+            raise CableRouteError(
+                f"{flag} applies to --data only; --frames trains by its own recipe (the "
+                "starting weights' architecture, fixed augmentation, no resume)"
+            )
+        return
+    flag = first(_FRAMES_ONLY)
+    if flag:
+        raise CableRouteError(f"{flag} applies to --frames only, not to --data")
+    flag = first(_LABELLING)
+    if flag and not args.make_masks:
+        raise CableRouteError(
+            f"{flag} labels frames: it applies to --frames, or to --data with --make-masks"
+        )
 
 
 def add_pipeline_arguments(p: argparse.ArgumentParser) -> None:
@@ -260,6 +327,33 @@ def add_pipeline_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-progress", action="store_true")
 
 
+def _check_pipeline_options(args: argparse.Namespace, cfg: PipelineConfig) -> None:
+    """Refuse ``train pipeline`` options that its other options make ineffective.
+
+    Raises:
+        CableRouteError: ``--eval-count`` without a generated suite (``random``, ``hard``),
+            ``--eval-trials`` without a named one (``table1``, ``table2``), or ``--workers``
+            with a Ray cluster.
+    """
+    from cableroute.core.errors import CableRouteError
+
+    d = type(cfg)()  # the defaults
+    suites = ", ".join(cfg.suites) or "none"
+    if cfg.eval_count != d.eval_count and not {"random", "hard"} & set(cfg.suites):
+        raise CableRouteError(
+            f"--eval-count applies to the random and hard suites; --suites is {suites}"
+        )
+    if cfg.eval_trials != d.eval_trials and not {"table1", "table2"} & set(cfg.suites):
+        raise CableRouteError(
+            f"--eval-trials applies to the table1 and table2 suites; --suites is {suites}"
+        )
+    if cfg.workers != d.workers and cfg.ray_address not in (None, "local"):
+        raise CableRouteError(
+            f"--workers does not apply to the Ray cluster at --ray-address {cfg.ray_address} "
+            "(it has its own CPUs)"
+        )
+
+
 def run_pipeline_command(args: argparse.Namespace) -> int:
     """Run ``cableroute train pipeline``."""
     from importlib import resources
@@ -281,6 +375,7 @@ def run_pipeline_command(args: argparse.Namespace) -> int:
         workers=args.workers,
         ray_address=args.ray_address,
     )
+    _check_pipeline_options(args, cfg)
     manifest = run_pipeline(args.out, cfg, progress=not args.no_progress)
     final = manifest.stages["final"]
     print(f"final weights: {args.out}/{final['weights']} ({final.get('wall_time_s')} s)")
@@ -338,6 +433,8 @@ def _thresholds(args: argparse.Namespace):
 
 def _run_segmentation(args: argparse.Namespace, command: str) -> int:
     from cableroute.core.errors import PerceptionError
+
+    _check_segmentation_options(args)
 
     colour = None if args.cable_color == "auto" else args.cable_color
     method = "background" if args.background else "color"

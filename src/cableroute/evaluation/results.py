@@ -160,14 +160,33 @@ def check_info_file(path: str | Path) -> None:
     p = Path(path)
     if not p.exists() and not p.is_symlink():
         return
+    raw = b""
     try:
-        info = json.loads(p.read_text(encoding="utf-8")) if p.is_file() else None
+        raw = p.read_bytes() if p.is_file() else b""
+        info = json.loads(raw.decode("utf-8")) if p.is_file() else None
     except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError):
         info = None
+    if info is None and p.is_file() and _cut_short(raw):
+        raise CableRouteError(
+            f"{p} is damaged (empty or cut short: an interrupted write?); the finished trials "
+            f"in {RESULTS_NAME} are kept: remove {p.name} to resume them (the folder's "
+            "execution options then cannot be checked)"
+        )
     if not (isinstance(info, dict) and "format_version" in info and "runs" in info):
         raise CableRouteError(
             f"{p} is not a cableroute {INFO_NAME}; it is left untouched: use another --out folder"
         )
+
+
+INFO_PREFIX = b'{\n "format_version": '
+"""How every ``eval_info.json`` :func:`write_info` writes begins."""
+
+
+def _cut_short(raw: bytes) -> bool:
+    """Whether unreadable ``eval_info.json`` bytes are an interrupted write of cableroute's:
+    nothing (or only NUL bytes, as a crash can leave), or a prefix of what it writes."""
+    text = raw.rstrip(b"\0")
+    return not text.strip() or text.startswith(INFO_PREFIX) or INFO_PREFIX.startswith(text)
 
 
 def info_path(results: str | Path) -> Path:
@@ -420,7 +439,10 @@ def write_info(path: str | Path, info: dict[str, Any]) -> Path:
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
     tmp = p.with_name(p.name + ".tmp")
-    tmp.write_text(json.dumps(info, indent=1))
+    with open(tmp, "w", encoding="utf-8") as fh:
+        fh.write(json.dumps(info, indent=1))
+        fh.flush()
+        os.fsync(fh.fileno())  # renamed only once on disk: a crash leaves the old one whole
     os.replace(tmp, p)
     return p
 

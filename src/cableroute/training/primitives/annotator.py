@@ -90,6 +90,7 @@ from cableroute.training.primitives.dataset import (
     done_seeds,
     save_demo,
     summary_filename,
+    write_json_atomic,
     write_meta,
 )
 
@@ -659,8 +660,7 @@ def annotate_and_save(seed: int, out_dir: str, config: AnnotatorConfig) -> dict[
     except CableRouteError as exc:
         summary["error"] = f"{type(exc).__name__}: {exc}"
     summary["wall_time"] = round(time.perf_counter() - t0, 3)
-    path = Path(out_dir) / summary_filename(seed)
-    path.write_text(json.dumps(summary))
+    write_json_atomic(Path(out_dir) / summary_filename(seed), summary)  # marks the seed done
     return summary
 
 

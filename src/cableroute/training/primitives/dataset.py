@@ -45,6 +45,8 @@ after_valid_stretch ()         bool: (cross/insert) the preceding stretch was va
 from __future__ import annotations
 
 import json
+import zipfile
+import zlib
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -117,13 +119,29 @@ def load_demo(path: str | Path) -> Demo:
     try:
         with np.load(path, allow_pickle=False) as z:
             data = {k: z[k] for k in z.files}
-    except (OSError, ValueError) as exc:
-        raise PrimitiveError(f"cannot read demonstration {path}: {exc}") from None
-    version = int(data.get("format_version", -1))
+    except (OSError, ValueError, EOFError, TypeError, zipfile.BadZipFile, zlib.error) as exc:
+        # EOFError: an empty file; BadZipFile, zlib.error: cut short or damaged; TypeError:
+        # a bare .npy array
+        why = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise PrimitiveError(f"cannot read demonstration {path}: {why}") from None
+    try:
+        version = int(data.get("format_version", -1))
+    except (TypeError, ValueError):
+        version = -1
     if version != FORMAT_VERSION:
         raise PrimitiveError(
             f"{path}: demonstration format_version {version}, expected {FORMAT_VERSION}"
         )
+    try:
+        return _demo(path, data)
+    except KeyError as exc:
+        raise PrimitiveError(f"{path}: demonstration without {exc}") from None
+    except (TypeError, ValueError) as exc:
+        raise PrimitiveError(f"{path}: malformed demonstration ({exc})") from None
+
+
+def _demo(path: Path, data: dict[str, Any]) -> Demo:
+    """The :class:`Demo` of an archive's arrays (KeyError: a key is missing)."""
     return Demo(
         path=path,
         kind=str(data["kind"]),
@@ -200,7 +218,17 @@ def write_meta(folder: str | Path, meta: dict[str, Any]) -> Path:
                 "use a new folder (or the same options) to resume"
             )
         return path
-    path.write_text(json.dumps(full, indent=2, sort_keys=True))
+    write_json_atomic(path, full, indent=2, sort_keys=True)
+    return path
+
+
+def write_json_atomic(path: str | Path, obj: Any, **dumps: Any) -> Path:
+    """Write ``obj`` as JSON to ``path`` through a temporary file and a rename: a run killed
+    while writing leaves no half-written file (``dumps``: :func:`json.dumps` options)."""
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(obj, **dumps))
+    tmp.replace(path)
     return path
 
 

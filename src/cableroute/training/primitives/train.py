@@ -23,7 +23,9 @@ three primitives on a demonstration folder (:mod:`~cableroute.training.primitive
 
 from __future__ import annotations
 
+import copy
 import json
+import os
 import sys
 import time
 from collections.abc import Sequence
@@ -376,15 +378,29 @@ def train_primitives(
     fingerprint = data_fingerprint(demos)
     start_epoch, history = 0, []
     if resume and ckpt_path.is_file():
-        ck = torch.load(ckpt_path, map_location="cpu", weights_only=False)
-        if ck.get("config") == asdict(cfg) and ck.get("data_fingerprint") == fingerprint:
-            net.load_state_dict(ck["model"])
-            opt.load_state_dict(ck["optimizer"])
-            sched.load_state_dict(ck["scheduler"])
-            start_epoch, history = int(ck["epoch"]), list(ck["history"])
-        else:
-            what = "options" if ck.get("config") != asdict(cfg) else "demonstrations"
-            print(f"{ckpt_path}: made with other {what}; training {model} afresh", file=sys.stderr)
+        ck, why = _read_checkpoint(ckpt_path)
+        if ck is not None and ck.get("config") == asdict(cfg):
+            why = (
+                ""
+                if ck.get("data_fingerprint") == fingerprint
+                else "made with other demonstrations"
+            )
+        elif ck is not None:
+            why = "made with other options"
+        if not why:
+            fresh = [copy.deepcopy(x.state_dict()) for x in (net, opt, sched)]
+            try:
+                net.load_state_dict(ck["model"])
+                opt.load_state_dict(ck["optimizer"])
+                sched.load_state_dict(ck["scheduler"])
+                start_epoch, history = int(ck["epoch"]), list(ck["history"])
+            except (KeyError, TypeError, ValueError, RuntimeError) as exc:
+                for x, state in zip((net, opt, sched), fresh, strict=True):
+                    x.load_state_dict(state)  # a partly loaded state is not this run's start
+                start_epoch, history = 0, []
+                why = f"unusable ({type(exc).__name__}: {_first_line(exc)})"
+        if why:
+            print(f"{ckpt_path}: {why}; training {model} afresh", file=sys.stderr)
     aug = AugmentConfig()
     t0 = time.perf_counter()
     bar = tqdm(
@@ -411,6 +427,7 @@ def train_primitives(
             entry.update(val_pick_cm=err["pick_mean"], val_place_cm=err["place_mean"])
         history.append(entry)
         bar.set_postfix({k: round(v, 3) for k, v in entry.items() if k != "epoch"})
+        tmp = ckpt_path.with_name(ckpt_path.name + ".tmp")
         torch.save(
             {
                 "config": asdict(cfg),
@@ -421,8 +438,9 @@ def train_primitives(
                 "epoch": epoch + 1,
                 "history": history,
             },
-            ckpt_path,
+            tmp,
         )
+        os.replace(tmp, ckpt_path)  # a run killed while saving keeps the last checkpoint
     bar.close()
     weights = out / f"{model}.pt"
     torch.save({k: v.float() for k, v in net.state_dict().items()}, weights)
@@ -465,6 +483,24 @@ def train_primitives(
     }
     (out / f"{model}.json").write_text(json.dumps(desc, indent=2))
     return desc
+
+
+def _first_line(exc: BaseException) -> str:
+    """An exception's message, first line only (torch's run over several)."""
+    text = str(exc).strip()
+    return text.splitlines()[0][:200] if text else "no message"
+
+
+def _read_checkpoint(path: Path) -> tuple[dict[str, Any] | None, str]:
+    """``(checkpoint, "")``, or ``(None, why)`` when ``path`` cannot be read as one (cut short,
+    empty, not a dict)."""
+    try:
+        ck = torch.load(path, map_location="cpu", weights_only=False)
+    except Exception as exc:  # noqa: BLE001 - any unpickling failure is a damaged file
+        return None, f"unreadable ({type(exc).__name__}: {_first_line(exc)})"
+    if not isinstance(ck, dict):
+        return None, f"not a training checkpoint (a {type(ck).__name__})"
+    return ck, ""
 
 
 def _init_name(init: str | Path | None) -> str:

@@ -227,10 +227,20 @@ def _checkpoint_dir(out_dir: Path) -> Path:
     return out_dir / "checkpoints"
 
 
+def _checkpoints(out_dir: Path) -> list[Path]:
+    """The ``epoch_<N>.pt`` files of ``out_dir/checkpoints`` by epoch (other names ignored)."""
+    d = _checkpoint_dir(out_dir)
+    found = [
+        (int(p.stem[6:]), p)
+        for p in (d.glob("epoch_*.pt") if d.is_dir() else [])
+        if p.stem[6:].isascii() and p.stem[6:].isdigit()
+    ]
+    return [p for _, p in sorted(found)]
+
+
 def latest_checkpoint(out_dir: str | Path) -> Path | None:
     """Path of the checkpoint with the highest epoch in ``out_dir/checkpoints``, or None."""
-    d = _checkpoint_dir(Path(out_dir))
-    cks = sorted(d.glob("epoch_*.pt")) if d.is_dir() else []
+    cks = _checkpoints(Path(out_dir))
     return cks[-1] if cks else None
 
 
@@ -274,17 +284,46 @@ def save_checkpoint(
     os.replace(tmp, path)
 
 
+_CHECKPOINT_KEYS = ("config", "model", "optimizer", "epoch", "history")
+"""Keys a training checkpoint must hold to be resumed."""
+
+
 def load_checkpoint(path: str | Path) -> dict[str, Any]:
-    """Read a training checkpoint; raises PerceptionError if unreadable or of another version."""
+    """Read a training checkpoint; raises PerceptionError if unreadable, of another version,
+    or without one of :data:`_CHECKPOINT_KEYS`."""
     try:
         ck = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # noqa: BLE001 - any unpickling failure is a bad file
-        raise PerceptionError(f"cannot read checkpoint {path}: {exc}") from exc
+        text = str(exc).strip()
+        why = text.splitlines()[0][:200] if text else "empty or cut short"
+        raise PerceptionError(
+            f"cannot read checkpoint {path}: {type(exc).__name__}: {why}"
+        ) from exc
     if not isinstance(ck, dict) or ck.get("format_version") != CHECKPOINT_FORMAT_VERSION:
         raise PerceptionError(
             f"{path}: not a cableroute segmentation checkpoint (format_version 1)"
         )
+    missing = [k for k in _CHECKPOINT_KEYS if k not in ck]
+    if missing or not isinstance(ck["config"], dict) or not isinstance(ck["history"], dict):
+        raise PerceptionError(
+            f"{path}: an incomplete segmentation checkpoint (missing or malformed: "
+            f"{', '.join(missing) or 'config, history'})"
+        )
     return ck
+
+
+def _resumable_checkpoint(out_dir: Path) -> tuple[Path, dict[str, Any]] | None:
+    """The newest checkpoint in ``out_dir/checkpoints`` that can be read, naming on stderr each
+    newer one skipped as damaged (it stays; the epoch it holds is trained again and saved over
+    it); None when there is none."""
+    import sys
+
+    for path in reversed(_checkpoints(out_dir)):
+        try:
+            return path, load_checkpoint(path)
+        except PerceptionError as exc:
+            print(f"skipping damaged checkpoint: {exc}", file=sys.stderr)
+    return None
 
 
 def export_weights(
@@ -621,9 +660,10 @@ def _train(
     optimizer = torch.optim.Adam(model.parameters(), lr=cfg.lr)
     history: dict[str, list[float]] = {"train_loss": [], "val_iou": [], "seconds": []}
     start_epoch = 0
-    ck_path = latest_checkpoint(out_dir) if resume else None
-    if ck_path is not None:
-        ck = load_checkpoint(ck_path)
+    found = _resumable_checkpoint(Path(out_dir)) if resume else None
+    ck_path: Path | None = None
+    if found is not None:
+        ck_path, ck = found
         old = {k: v for k, v in ck["config"].items() if k != "epochs"}
         new = {k: v for k, v in _config_dict(cfg).items() if k != "epochs"}
         defaults = _config_dict(TrainConfig())  # keys added since the checkpoint was made
@@ -632,7 +672,7 @@ def _train(
             diff = {k: (old.get(k), new.get(k)) for k in new if old.get(k) != new.get(k)}
             raise PerceptionError(
                 f"checkpoint {ck_path} was made with another config {diff}; "
-                "use another out_dir or resume=False"
+                "use another out_dir or resume=False (--no-resume)"
             )
         model.load_state_dict(ck["model"])
         optimizer.load_state_dict(ck["optimizer"])
