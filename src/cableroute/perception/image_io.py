@@ -107,6 +107,15 @@ def jpeg_is_complete(data: bytes) -> bool:
     return False  # cut before the first scan
 
 
+def jpeg_file_problem(path: Path) -> str | None:
+    """Why the JPEG file ``path`` cannot be decoded whole (unreadable, or cut short), or None."""
+    try:
+        complete = jpeg_is_complete(path.read_bytes())
+    except OSError as exc:
+        return str(exc.strerror)
+    return None if complete else "a JPEG cut short: truncated?"
+
+
 def read_rgb(path: str | Path) -> NDArray[np.uint8]:
     """Read an image file as (H, W, 3) uint8 **RGB**.
 
@@ -118,12 +127,9 @@ def read_rgb(path: str | Path) -> NDArray[np.uint8]:
     if not p.is_file():
         raise PerceptionError(f"image {p} not found")
     if p.suffix.lower() in (".jpg", ".jpeg"):  # 8-bit; IMREAD_COLOR applies EXIF orientation
-        try:
-            complete = jpeg_is_complete(p.read_bytes())
-        except OSError as exc:
-            raise PerceptionError(f"could not read image {p} ({exc.strerror})") from None
-        if not complete:
-            raise PerceptionError(f"could not read image {p} (a JPEG cut short: truncated?)")
+        problem = jpeg_file_problem(p)
+        if problem:
+            raise PerceptionError(f"could not read image {p} ({problem})")
         img = cv2.imread(str(p), cv2.IMREAD_COLOR)
     else:  # keep 16-bit depth and alpha to convert them here
         img = cv2.imread(str(p), cv2.IMREAD_UNCHANGED | cv2.IMREAD_ANYDEPTH)

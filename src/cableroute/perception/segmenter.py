@@ -37,6 +37,7 @@ import torch
 from numpy.typing import NDArray
 
 from cableroute.core.errors import PerceptionError
+from cableroute.core.state_dicts import state_dict_misfit
 from cableroute.perception.color_filter import RED_ROPE, HSVThresholds, color_filter_mask
 from cableroute.perception.edge_refine import GuidedEdges, refine_edges, refined_mask
 from cableroute.perception.unet import (
@@ -193,19 +194,9 @@ def _checked_unet(arch: Any, state: Any, source: str) -> UNet:
             f"channels; at most {MAX_CHANNELS}"
         )
     model = build_unet(arch)
-    if not isinstance(state, dict) or not all(isinstance(v, torch.Tensor) for v in state.values()):
-        raise PerceptionError(f"{source}: not a state dict of tensors")
-    own = model.state_dict()
-    missing = sorted(own.keys() - state.keys())
-    unexpected = sorted(state.keys() - own.keys())
-    reshaped = sorted(k for k in own.keys() & state.keys() if own[k].shape != state[k].shape)
-    if missing or unexpected or reshaped:
-        example = (reshaped or missing or unexpected)[0]
-        raise PerceptionError(
-            f"{source}: does not fit the U-Net its architecture describes ({len(missing)} "
-            f"tensors missing, {len(unexpected)} unexpected, {len(reshaped)} of another shape, "
-            f"e.g. {example!r})"
-        )
+    misfit = state_dict_misfit(model.state_dict(), state, "the U-Net its architecture describes")
+    if misfit:
+        raise PerceptionError(f"{source}: {misfit}")
     for key, tensor in state.items():
         if tensor.is_floating_point() and not bool(torch.isfinite(tensor).all()):
             raise PerceptionError(f"{source}: tensor {key!r} holds NaN or inf values")

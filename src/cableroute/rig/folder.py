@@ -152,15 +152,11 @@ def read_rgb(path: Path, intrinsics: CameraIntrinsics) -> NDArray[np.uint8]:
     """(H, W, 3) uint8 RGB of a recorded colour image, checked against the intrinsics' size."""
     import cv2
 
-    from cableroute.perception.image_io import jpeg_is_complete
+    from cableroute.perception.image_io import jpeg_file_problem
 
-    if path.suffix.lower() in (".jpg", ".jpeg"):
-        try:
-            complete = jpeg_is_complete(path.read_bytes())
-        except OSError as exc:
-            raise RecordingError(f"{path}: cannot read ({exc.strerror})") from None
-        if not complete:
-            raise RecordingError(f"{path}: a JPEG cut short (truncated?)")
+    problem = jpeg_file_problem(path) if path.suffix.lower() in (".jpg", ".jpeg") else None
+    if problem:
+        raise RecordingError(f"{path}: cannot read ({problem})")
     img = cv2.imread(str(path), cv2.IMREAD_COLOR)
     if img is None:
         raise RecordingError(f"{path}: not a readable image")

@@ -51,6 +51,7 @@ import numpy as np
 
 from cableroute.core.errors import PrimitiveError
 from cableroute.core.interfaces import PrimitiveAction, PrimitiveInput
+from cableroute.core.state_dicts import state_dict_misfit
 from cableroute.core.types import PRIMITIVE_KINDS, PrimitiveKind
 from cableroute.primitives.base import (
     channel_posts,
@@ -402,19 +403,9 @@ def build_checked_net(name: str, desc: dict[str, Any], blob: bytes, source: Path
             f"{source}: not a PyTorch state dict, truncated or of another format "
             f"({type(exc).__name__}: {first})"
         ) from None
-    if not isinstance(state, dict) or not all(isinstance(v, torch.Tensor) for v in state.values()):
-        raise PrimitiveError(f"{source}: not a state dict of tensors")
-    own = net.state_dict()
-    missing = sorted(own.keys() - state.keys())
-    unexpected = sorted(state.keys() - own.keys())
-    reshaped = sorted(k for k in own.keys() & state.keys() if own[k].shape != state[k].shape)
-    if missing or unexpected or reshaped:
-        example = (reshaped or missing or unexpected)[0]
-        raise PrimitiveError(
-            f"{source}: does not fit the {name} network its JSON describes ({len(missing)} "
-            f"tensors missing, {len(unexpected)} unexpected, {len(reshaped)} of another shape, "
-            f"e.g. {example!r})"
-        )
+    misfit = state_dict_misfit(net.state_dict(), state, f"the {name} network its JSON describes")
+    if misfit:
+        raise PrimitiveError(f"{source}: {misfit}")
     net.load_state_dict(state)
     for key, tensor in state.items():
         if tensor.is_floating_point() and not bool(torch.isfinite(tensor).all()):
