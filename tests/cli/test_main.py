@@ -94,3 +94,18 @@ def test_version_and_help_name_the_project(capsys):
         main(["--help"])
     out = capsys.readouterr().out
     assert "cable routing" in out and "cableroute demo" in out
+
+
+def test_a_closed_stdout_pipe_stops_quietly():
+    """``cableroute scenarios | head -1``: the reader goes away, no traceback follows."""
+    import subprocess
+    import sys
+
+    code = "import sys; from cableroute.cli.main import main; sys.exit(main(['scenarios']))"
+    proc = subprocess.Popen(
+        [sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE
+    )
+    proc.stdout.close()  # before the child prints anything
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=120) == 141
+    assert "Traceback" not in err and err.strip() == ""
