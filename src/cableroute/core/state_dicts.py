@@ -12,7 +12,7 @@ from typing import Any
 
 def state_dict_misfit(own: Mapping[str, Any], state: Any, network: str) -> str | None:
     """What keeps ``state`` from loading into a network whose own state dict is ``own``, in
-    one phrase, or None when it fits (same keys, same shapes).
+    one phrase, or None when it fits (same keys, same shapes, finite floating-point values).
 
     Args:
         own: the network's ``state_dict()``.
@@ -29,10 +29,13 @@ def state_dict_misfit(own: Mapping[str, Any], state: Any, network: str) -> str |
     reshaped = sorted(
         k for k in own.keys() & state.keys() if tuple(own[k].shape) != tuple(state[k].shape)
     )
-    if not (missing or unexpected or reshaped):
-        return None
-    example = (reshaped or missing or unexpected)[0]
-    return (
-        f"does not fit {network} ({len(missing)} tensors missing, {len(unexpected)} "
-        f"unexpected, {len(reshaped)} of another shape, e.g. {example!r})"
-    )
+    if missing or unexpected or reshaped:
+        example = (reshaped or missing or unexpected)[0]
+        return (
+            f"does not fit {network} ({len(missing)} tensors missing, {len(unexpected)} "
+            f"unexpected, {len(reshaped)} of another shape, e.g. {example!r})"
+        )
+    for key, tensor in state.items():
+        if tensor.is_floating_point() and not bool(tensor.isfinite().all()):
+            return f"tensor {key!r} holds NaN or inf values"
+    return None

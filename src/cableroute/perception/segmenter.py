@@ -197,9 +197,6 @@ def _checked_unet(arch: Any, state: Any, source: str) -> UNet:
     misfit = state_dict_misfit(model.state_dict(), state, "the U-Net its architecture describes")
     if misfit:
         raise PerceptionError(f"{source}: {misfit}")
-    for key, tensor in state.items():
-        if tensor.is_floating_point() and not bool(torch.isfinite(tensor).all()):
-            raise PerceptionError(f"{source}: tensor {key!r} holds NaN or inf values")
     model.load_state_dict(state)
     return model
 

@@ -407,9 +407,6 @@ def build_checked_net(name: str, desc: dict[str, Any], blob: bytes, source: Path
     if misfit:
         raise PrimitiveError(f"{source}: {misfit}")
     net.load_state_dict(state)
-    for key, tensor in state.items():
-        if tensor.is_floating_point() and not bool(torch.isfinite(tensor).all()):
-            raise PrimitiveError(f"{source}: tensor {key!r} holds NaN or inf values")
     size = int(desc.get("canvas", {}).get("size", 64))
     want = (1, 2, size, size) if name == "heatmap" else (1, 4)
     net.eval()
