@@ -31,11 +31,9 @@ from collections.abc import Iterator
 from cableroute.cli import argtypes, options
 from cableroute.cli.options import add_episode_options
 from cableroute.core.errors import CableRouteError
+from cableroute.evaluation.trials import DEFAULT_RANDOM_FIXTURES
 
 HELP = "run an evaluation suite (table1, table2, random, hard, custom), resumable"
-
-DEFAULT_FIXTURES = (2, 6)
-"""``--fixtures`` when not given (the random suite's range, ``DEFAULT_RANDOM_FIXTURES``)."""
 
 
 def _csv(text: str | None) -> list[str] | None:
@@ -100,7 +98,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--fixtures",
         type=_fixtures,
-        default=DEFAULT_FIXTURES,
+        default=DEFAULT_RANDOM_FIXTURES,
         help="random suite: fixtures per scenario, LO-HI",
     )
     p.add_argument(
@@ -194,7 +192,7 @@ def _check_applicable(args: argparse.Namespace, suite: str) -> None:
             f"--count applies to the random and hard suites; {suite} has a fixed set of "
             "scenarios (use --trials for more seeds)"
         )
-    if argtypes.given(args, "fixtures", DEFAULT_FIXTURES) and suite != "random":
+    if argtypes.given(args, "fixtures", DEFAULT_RANDOM_FIXTURES) and suite != "random":
         raise CableRouteError(f"--fixtures applies to the random suite only, not to {suite}")
     if args.scenarios and suite in ("random", "hard"):
         raise CableRouteError(
@@ -228,7 +226,7 @@ def _check_throughput(args: argparse.Namespace) -> None:
             ("scenarios", None),
             ("cables", None),
             ("count", None),
-            ("fixtures", DEFAULT_FIXTURES),
+            ("fixtures", DEFAULT_RANDOM_FIXTURES),
             ("backend", "local"),
             ("workers", None),
             ("ray_address", None),
