@@ -151,6 +151,21 @@ CASES: list[tuple[str, list[str], str]] = [
     ("eval-weights-unused", [*EVAL, "--weights", "{data}"], "no learned policy here uses it"),
     ("eval-throughput-suite", ["eval", "--throughput", "table1"], "a suite name does not apply"),
     (
+        "eval-throughput-fallback",
+        ["eval", "--throughput", "--retry-fallback", "rule"],
+        "--retry-fallback does not apply",
+    ),
+    (
+        "eval-throughput-no-force-limit",
+        ["eval", "--throughput", "--no-force-limit"],
+        "--no-force-limit does not apply",
+    ),
+    (
+        "eval-throughput-two-policies",
+        ["eval", "--throughput", "--policy", "rule,heatmap"],
+        "--throughput times one policy",
+    ),
+    (
         "eval-throughput-out",
         ["eval", "--throughput", "--out", "out/t"],
         "--throughput runs its own fixed set (paper-1..4, 1 and 2 local workers): --out",
@@ -186,6 +201,22 @@ CASES: list[tuple[str, list[str], str]] = [
         "record-camera-nan",
         ["record", "out/rec", "--sim", "default", "--camera-position", "0", "0", "nan"],
         "expected a finite number",
+    ),
+    (
+        "record-camera-far",
+        ["record", "out/rec", "--sim", "default", "--camera-position", "1e300", "0", "1"],
+        "camera.position[0]: must be in [-5, 5] m, got 1e+300",
+    ),
+    (
+        "record-camera-in-table",
+        ["record", "out/rec", "--sim", "default", "--camera-position", "0", "0", "0.01"],
+        "--camera-position/--camera-target: default.toml: camera.position[2]",
+    ),
+    (
+        "record-camera-target-equal",
+        ["record", "out/rec", "--sim", "default", "--camera-target", "0", "0", "0.9"]
+        + ["--camera-position", "0", "0", "0.9"],
+        "must differ from camera.position",
     ),
     # calibrate
     ("calibrate-missing", ["calibrate", "nowhere"], "not a recording folder"),

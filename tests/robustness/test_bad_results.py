@@ -427,6 +427,8 @@ DAMAGED_PRIMITIVE_CHECKPOINTS = [
     ("a-list", lambda b: _torch_bytes([1, 2]), "checkpoint.pt: not a training checkpoint"),
     ("no-optimizer", _without("optimizer"), "checkpoint.pt: unusable (KeyError"),
     ("no-history", _without("history"), "checkpoint.pt: unusable (KeyError"),
+    # a pickled object other than tensors and containers is never unpickled (it could run code)
+    ("an-object", lambda b: _torch_bytes({"model": Path("x")}), "checkpoint.pt: unreadable"),
 ]
 
 

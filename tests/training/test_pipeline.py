@@ -129,3 +129,47 @@ def test_tiny_pipeline_runs_resumes_and_installs(tmp_path):
     for f in ("run/" + MANIFEST_NAME, "installed/heatmap.json", "installed/training-manifest.json"):
         text = (tmp_path / f).read_text()
         assert str(tmp_path) not in text and str(tmp_path.resolve()) not in text, f
+
+
+@pytest.mark.parametrize(
+    ("text", "match"),
+    [
+        ("{not json", "cannot read the pipeline manifest"),
+        ("[" * 100_000 + "]" * 100_000, "cannot read the pipeline manifest"),
+        ("[1, 2]", "JSON list, not an object"),
+        ('{"stages": {}}', "no 'config' object"),
+        ('{"config": {}, "stages": []}', "'stages' is not an object"),
+        ('{"config": {}, "stages": {"final": 3}}', "stage 'final' is not an object"),
+    ],
+)
+def test_a_damaged_manifest_is_named_not_a_traceback(tmp_path, text, match):
+    (tmp_path / "manifest.json").write_text(text)
+    with pytest.raises(CableRouteError, match=match):
+        Manifest.load_or_new(tmp_path, {})
+    with pytest.raises(CableRouteError, match=match):
+        install_weights(tmp_path, tmp_path / "w")
+    assert not (tmp_path / "w").exists()
+
+
+def test_a_binary_manifest_is_named(tmp_path):
+    (tmp_path / "manifest.json").write_bytes(b"\xff\xfe\x00garbage")
+    with pytest.raises(CableRouteError, match="cannot read the pipeline manifest"):
+        Manifest.load_or_new(tmp_path, {})
+
+
+def test_install_copies_nothing_when_a_description_is_damaged(tmp_path):
+    final = tmp_path / "weights" / "round-0" / "all"
+    final.mkdir(parents=True)
+    for name in ("heatmap", "regression"):
+        (final / f"{name}.pt").write_bytes(b"weights")
+    (final / "heatmap.json").write_text("{}")
+    (final / "regression.json").write_text("{broken")
+    Manifest(config={}, stages={"final": {"weights": "weights/round-0/all"}}).save(tmp_path)
+    with pytest.raises(CableRouteError, match="regression.json"):
+        install_weights(tmp_path, tmp_path / "w")
+    assert not (tmp_path / "w").exists()
+    (final / "regression.json").unlink()
+    (final / "regression.pt").unlink()
+    (final / "heatmap.pt").unlink()
+    with pytest.raises(CableRouteError, match="holds no .pt file"):
+        install_weights(tmp_path, tmp_path / "w")

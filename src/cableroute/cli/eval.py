@@ -216,7 +216,8 @@ def _check_throughput(args: argparse.Namespace) -> None:
     """Refuse options ``--throughput`` ignores: it runs its own fixed set on local workers.
 
     Raises:
-        CableRouteError: a suite or a suite option given with ``--throughput``.
+        CableRouteError: a suite, a suite option or an execution option given with
+            ``--throughput``, or more than one policy.
     """
     ignored = [
         name
@@ -234,15 +235,29 @@ def _check_throughput(args: argparse.Namespace) -> None:
             ("perception", options.DEFAULT_PERCEPTION),
             ("loop", options.DEFAULT_LOOP),
             ("weights", None),
+            ("retry_budget", options.DEFAULT_RETRY_BUDGET),
+            ("confirm_route", options.DEFAULT_CONFIRM_ROUTE),
+            ("min_confidence", options.DEFAULT_MIN_CONFIDENCE),
+            ("force_limit", options.DEFAULT_FORCE_LIMIT),
+            ("far_off_fallback", options.DEFAULT_FAR_OFF_FALLBACK),
+            ("retry_fallback", options.DEFAULT_RETRY_FALLBACK),
+            ("stretch_standoff", options.DEFAULT_STRETCH_STANDOFF),
         )
         if argtypes.given(args, name, default)
     ]
     if ignored:
         what = "a suite name" if ignored[0] == "suite" else "--" + ignored[0].replace("_", "-")
+        if ignored[0] == "confirm_route":
+            what = "--no-confirm-route"
+        elif ignored[0] == "force_limit":
+            what = "--no-force-limit"
         raise CableRouteError(
             f"--throughput runs its own fixed set (paper-1..4, 1 and 2 local workers): "
             f"{what} does not apply (it takes --policy, --trials and --seed)"
         )
+    names = options.policies(args)
+    if names is not None and len(names) > 1:
+        raise CableRouteError(f"--throughput times one policy, got --policy {args.policy}")
 
 
 def _throughput(args: argparse.Namespace) -> int:

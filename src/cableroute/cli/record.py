@@ -70,16 +70,24 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def _sim_scenario(args: argparse.Namespace):
     from dataclasses import replace
 
-    from cableroute.scenario import load_scenario
+    from cableroute.core.errors import ScenarioError
+    from cableroute.scenario import load_scenario, validate_scenario
     from cableroute.scenario.generate import trial_scenario
 
     sc = trial_scenario(load_scenario(args.sim), args.seed)
+    if args.camera_position is None and args.camera_target is None:
+        return sc
     cam = sc.camera
     if args.camera_position is not None:
         cam = replace(cam, position=tuple(args.camera_position))
     if args.camera_target is not None:
         cam = replace(cam, target=tuple(args.camera_target))
-    return replace(sc, camera=cam)
+    sc = replace(sc, camera=cam)
+    try:  # before any folder is made or frame rendered
+        validate_scenario(sc)
+    except ScenarioError as exc:
+        raise RigError(f"--camera-position/--camera-target: {exc}") from None
+    return sc
 
 
 def _record_sim(args: argparse.Namespace):

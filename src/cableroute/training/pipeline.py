@@ -156,20 +156,46 @@ class Manifest:
         path = out / MANIFEST_NAME
         if not path.exists():
             return cls(config=config)
-        try:
-            data = json.loads(path.read_text())
-        except (OSError, json.JSONDecodeError) as exc:
-            raise CableRouteError(f"cannot read {path}: {exc}") from None
-        if data.get("config") != json.loads(json.dumps(config)):  # tuples read back as lists
+        data = read_manifest(path)
+        if data["config"] != json.loads(json.dumps(config)):  # tuples read back as lists
             raise CableRouteError(
                 f"{out} holds a pipeline run with another configuration; use another --out"
             )
         return cls(
             config=data["config"],
-            stages=data.get("stages", {}),
+            stages=data["stages"],
             created=data.get("created", time.time()),
             format_version=data.get("format_version", MANIFEST_VERSION),
         )
+
+
+def read_manifest(path: Path) -> dict[str, Any]:
+    """A manifest's JSON, checked: an object whose ``config`` and ``stages`` are objects and
+    each stage an object.
+
+    Raises:
+        CableRouteError: the file cannot be read, is not JSON, or is not a manifest; it names
+            the file and what is wrong. The folder's data and weights are untouched: with the
+            manifest moved aside, a new run resumes each stage from the files it finds.
+    """
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
+        raise CableRouteError(f"cannot read the pipeline manifest {path}: {exc}") from None
+    problem = None
+    if not isinstance(data, dict):
+        problem = f"it holds a JSON {type(data).__name__}, not an object"
+    elif not isinstance(data.get("config"), dict):
+        problem = "it has no 'config' object"
+    elif not isinstance(data.setdefault("stages", {}), dict):
+        problem = "its 'stages' is not an object"
+    else:
+        bad = [k for k, v in data["stages"].items() if not isinstance(v, dict)]
+        if bad:
+            problem = f"its stage {bad[0]!r} is not an object"
+    if problem:
+        raise CableRouteError(f"{path} is not a pipeline manifest: {problem}")
+    return data
 
 
 def portable(value: Any, root: Path) -> Any:
@@ -363,25 +389,39 @@ def install_weights(out: str | Path, dest: str | Path) -> list[Path]:
     ``weights/`` folder); every weights JSON names the manifest it came from.
 
     Raises:
-        CableRouteError: the pipeline has not finished.
+        CableRouteError: the pipeline has not finished, or its manifest, final weights folder
+            or a weights description is missing or damaged (nothing is copied then).
     """
     root = Path(out)
     path = root / MANIFEST_NAME
     if not path.exists():
         raise CableRouteError(f"{root}: no {MANIFEST_NAME}; run the pipeline first")
-    data = json.loads(path.read_text())
-    final = data.get("stages", {}).get("final")
+    final = read_manifest(path)["stages"].get("final")
     if not final:
         raise CableRouteError(f"{root}: the pipeline has not finished training")
+    if not isinstance(final.get("weights"), str):
+        raise CableRouteError(f"{path}: its 'final' stage names no weights folder")
     src = root / final["weights"]
+    weights = sorted(src.glob("*.pt"))
+    if not weights:
+        raise CableRouteError(f"{root}: the final weights folder {src} holds no .pt file")
+    descriptions = {}
+    for pt in weights:  # every description read before anything is copied
+        js = pt.with_suffix(".json")
+        try:
+            descriptions[pt] = json.loads(js.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
+            raise CableRouteError(f"cannot read the weights description {js}: {exc}") from None
+        if not isinstance(descriptions[pt], dict):
+            raise CableRouteError(f"{js} is not a weights description (not a JSON object)")
     target = Path(dest)
     target.mkdir(parents=True, exist_ok=True)
     copied = []
     manifest_name = "training-manifest.json"
     shutil.copy2(path, target / manifest_name)
-    for pt in sorted(src.glob("*.pt")):
+    for pt in weights:
         js = pt.with_suffix(".json")
-        desc = portable(json.loads(js.read_text()), root)
+        desc = portable(descriptions[pt], root)
         desc["manifest"] = manifest_name
         shutil.copy2(pt, target / pt.name)
         (target / js.name).write_text(json.dumps(desc, indent=1))

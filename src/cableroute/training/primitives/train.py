@@ -493,9 +493,10 @@ def _first_line(exc: BaseException) -> str:
 
 def _read_checkpoint(path: Path) -> tuple[dict[str, Any] | None, str]:
     """``(checkpoint, "")``, or ``(None, why)`` when ``path`` cannot be read as one (cut short,
-    empty, not a dict)."""
+    empty, not a dict). Only tensors and plain containers are unpickled: a checkpoint that
+    holds any other object (which could run code) is refused as unreadable."""
     try:
-        ck = torch.load(path, map_location="cpu", weights_only=False)
+        ck = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # noqa: BLE001 - any unpickling failure is a damaged file
         return None, f"unreadable ({type(exc).__name__}: {_first_line(exc)})"
     if not isinstance(ck, dict):
