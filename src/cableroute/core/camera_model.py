@@ -30,6 +30,33 @@ from cableroute.core.errors import PerceptionError
 NO_DISTORTION: tuple[float, float, float, float, float] = (0.0, 0.0, 0.0, 0.0, 0.0)
 
 
+def _is_real(value: object) -> bool:
+    """A real number (Python or numpy), not a bool."""
+    return isinstance(value, int | float | np.integer | np.floating) and not isinstance(
+        value, bool | np.bool_
+    )
+
+
+def _is_whole(value: object) -> bool:
+    """A real number with an integral, finite value (``640``, ``np.int64(640)``, ``640.0``)."""
+    if not _is_real(value):
+        return False
+    if isinstance(value, int | np.integer):
+        return True
+    return math.isfinite(value) and float(value).is_integer()  # type: ignore[arg-type]
+
+
+def _vector3(value: ArrayLike, what: str) -> NDArray[np.float64]:
+    """``value`` as a (3,) float64 vector, or a PerceptionError naming ``what``."""
+    try:
+        v = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise PerceptionError(f"{what} must be 3 numbers (x, y, z), got {value!r:.60}") from None
+    if v.size != 3:
+        raise PerceptionError(f"{what} must be 3 numbers (x, y, z), got shape {v.shape}")
+    return v.reshape(3)
+
+
 @dataclass(frozen=True)
 class CameraIntrinsics:
     """Pinhole intrinsics with optional lens distortion.
@@ -52,8 +79,21 @@ class CameraIntrinsics:
     distortion: tuple[float, float, float, float, float] = NO_DISTORTION
 
     def __post_init__(self) -> None:
+        for name in ("fx", "fy", "cx", "cy"):
+            value = getattr(self, name)
+            if not _is_real(value) or not math.isfinite(value):
+                raise PerceptionError(
+                    f"{name} must be a finite number of pixels, got {value!r:.40}"
+                )
         if not (self.fx > 0 and self.fy > 0):
             raise PerceptionError(f"focal lengths must be positive, got fx={self.fx}, fy={self.fy}")
+        for name in ("width", "height"):
+            value = getattr(self, name)
+            if not _is_whole(value):
+                raise PerceptionError(
+                    f"image {name} must be a whole number of pixels, got {value!r:.40}"
+                )
+            object.__setattr__(self, name, int(value))
         if self.width <= 0 or self.height <= 0:
             raise PerceptionError(f"image size must be positive, got {self.width}x{self.height}")
         try:
@@ -78,8 +118,13 @@ class CameraIntrinsics:
         The principal point is the image centre, ``((width - 1) / 2, (height - 1) / 2)`` in
         pixel-centre coordinates (this is how MuJoCo renders a camera with ``fovy``).
         """
-        if not 0.0 < fovy_deg < 180.0:
-            raise PerceptionError(f"fovy must be in (0, 180) degrees, got {fovy_deg}")
+        if not _is_real(fovy_deg) or not 0.0 < fovy_deg < 180.0:
+            raise PerceptionError(f"fovy must be in (0, 180) degrees, got {fovy_deg!r:.40}")
+        for name, value in (("width", width), ("height", height)):
+            if not _is_whole(value):
+                raise PerceptionError(
+                    f"image {name} must be a whole number of pixels, got {value!r:.40}"
+                )
         f = (height / 2.0) / math.tan(math.radians(fovy_deg) / 2.0)
         return cls(f, f, (width - 1) / 2.0, (height - 1) / 2.0, int(width), int(height))
 
@@ -133,7 +178,12 @@ class CameraPose:
     T_table_camera: NDArray[np.float64] = field(repr=True)
 
     def __post_init__(self) -> None:
-        T = np.array(self.T_table_camera, dtype=np.float64)
+        try:
+            T = np.array(self.T_table_camera, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise PerceptionError(
+                f"T_table_camera must be a finite (4, 4) array, got {self.T_table_camera!r:.60}"
+            ) from None
         if T.shape != (4, 4) or not np.all(np.isfinite(T)):
             raise PerceptionError(f"T_table_camera must be a finite (4, 4) array, got {T.shape}")
         R = T[:3, :3]
@@ -172,9 +222,9 @@ class CameraPose:
         Raises:
             PerceptionError: if position == target or the view direction is parallel to ``up``.
         """
-        p = np.asarray(position, dtype=np.float64).reshape(3)
-        z = _normalize(np.asarray(target, dtype=np.float64).reshape(3) - p, "target - position")
-        u = _normalize(np.asarray(up, dtype=np.float64).reshape(3), "up")
+        p = _vector3(position, "position")
+        z = _normalize(_vector3(target, "target") - p, "target - position")
+        u = _normalize(_vector3(up, "up"), "up")
         x = np.cross(z, u)
         if np.linalg.norm(x) < 1e-9:
             raise PerceptionError("look_at: view direction is parallel to 'up'; pass another 'up'")
@@ -187,20 +237,39 @@ class CameraPose:
     @classmethod
     def from_opengl(cls, T_table_glcamera: ArrayLike) -> CameraPose:
         """Pose from an OpenGL/MuJoCo camera frame (looks along -z, y up the image)."""
-        T = np.array(T_table_glcamera, dtype=np.float64)
+        try:
+            T = np.array(T_table_glcamera, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise PerceptionError(
+                f"T_table_glcamera must be a (4, 4) array, got {T_table_glcamera!r:.60}"
+            ) from None
         if T.shape != (4, 4):
             raise PerceptionError(f"T_table_glcamera must be (4, 4), got {T.shape}")
         return cls(T @ np.diag([1.0, -1.0, -1.0, 1.0]))
 
     def camera_to_table(self, points: NDArray[np.floating]) -> NDArray[np.float64]:
         """Transform (M, 3) camera-frame points to the table frame."""
-        pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        pts = _points3(points).reshape(-1, 3)
         return pts @ self.rotation.T + self.position
 
     def table_to_camera(self, points: NDArray[np.floating]) -> NDArray[np.float64]:
         """Transform (M, 3) table-frame points to the camera frame."""
-        pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        pts = _points3(points).reshape(-1, 3)
         return (pts - self.position) @ self.rotation
+
+
+def _points3(points: ArrayLike) -> NDArray[np.float64]:
+    """``points`` as float64 whose last axis holds x, y, z (a PerceptionError otherwise: an
+    (M, 2) array must not be silently re-read as M * 2 / 3 points)."""
+    try:
+        pts = np.asarray(points, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise PerceptionError(f"points must be an (M, 3) array, got {points!r:.60}") from None
+    if pts.size == 0:
+        return pts.reshape(0, 3)
+    if pts.ndim == 0 or pts.shape[-1] != 3:
+        raise PerceptionError(f"points must be an (M, 3) array, got shape {pts.shape}")
+    return pts
 
 
 def project_to_image(

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import operator
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -20,6 +22,17 @@ def polyline_lengths(points: NDArray[np.floating]) -> NDArray[np.float64]:
     return np.concatenate([[0.0], np.cumsum(seg)])
 
 
+def is_whole_number(value: object) -> bool:
+    """An integer (Python, numpy, anything with ``__index__``) that is not a bool."""
+    if isinstance(value, bool | np.bool_):
+        return False
+    try:
+        operator.index(value)  # type: ignore[arg-type]
+    except TypeError:
+        return False
+    return True
+
+
 def resample_polyline(points: NDArray[np.floating], n: int) -> NDArray[np.float64]:
     """Resample an ordered polyline to ``n`` points equally spaced in arc length.
 
@@ -35,8 +48,8 @@ def resample_polyline(points: NDArray[np.floating], n: int) -> NDArray[np.float6
     pts = np.asarray(points, dtype=np.float64)
     if pts.ndim != 2 or pts.shape[0] < 2:
         raise ValueError(f"resample_polyline needs an (M>=2, D) array, got shape {pts.shape}")
-    if n < 2:
-        raise ValueError(f"resample_polyline needs n >= 2, got {n}")
+    if not is_whole_number(n) or n < 2:
+        raise ValueError(f"resample_polyline needs a whole number n >= 2, got {n!r:.20}")
     s = polyline_lengths(pts)
     if s[-1] <= 0.0:
         return np.repeat(pts[:1], n, axis=0)

@@ -44,7 +44,7 @@ import numpy as np
 from numpy.typing import ArrayLike, DTypeLike, NDArray
 
 from cableroute.core.errors import PerceptionError
-from cableroute.core.geometry import resample_polyline
+from cableroute.core.geometry import is_whole_number, resample_polyline
 
 SIGMA2_MIN = 1e-8
 """Lower bound on sigma2, m^2 (0.1 mm), against a degenerate mixture."""
@@ -128,6 +128,13 @@ def warm_sigma2(
     return float(max(previous or 0.0, float(trimmed.mean()) / y.shape[1], floor))
 
 
+def _finite_number(value: object) -> bool:
+    try:
+        return bool(np.isfinite(value))  # type: ignore[call-overload]
+    except TypeError:
+        return False
+
+
 def _check(points: ArrayLike, prior: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     y = np.asarray(points, dtype=np.float64)
     x = np.asarray(prior, dtype=np.float64)
@@ -185,24 +192,53 @@ def cpd_register(
         PerceptionError: on wrongly shaped or non-finite inputs or bad parameters.
     """
     y64, x64 = _check(points, prior)
-    if not (beta > 0 and lam > 0 and 0.0 <= w < 1.0 and max_iter >= 0 and tol >= 0):
+    try:
+        ok = bool(beta > 0 and lam > 0 and 0.0 <= w < 1.0 and max_iter >= 0 and tol >= 0)
+    except TypeError:
+        ok = False
+    if not ok:
         raise PerceptionError(
-            f"bad CPD parameters: beta={beta}, lam={lam}, w={w}, max_iter={max_iter}, tol={tol}"
+            f"bad CPD parameters: beta={beta!r:.20}, lam={lam!r:.20}, w={w!r:.20}, "
+            f"max_iter={max_iter!r:.20}, tol={tol!r:.20}"
         )
+    if not is_whole_number(max_iter):
+        raise PerceptionError(f"max_iter must be a whole number >= 0, got {max_iter!r:.20}")
+    # NaN or inf here would turn every node into NaN without a word
+    for name, value in (("lam", lam), ("mu", mu), ("anchor_weight", anchor_weight)):
+        if not _finite_number(value):
+            raise PerceptionError(
+                f"bad CPD parameters: {name} must be a finite number, got {value!r:.20}"
+            )
+    if sigma2 is not None and not (_finite_number(sigma2) or sigma2 == np.inf):
+        raise PerceptionError(
+            f"bad CPD parameters: sigma2 must be a number or None, got {sigma2!r:.20}"
+        )
+    try:
+        dt = np.dtype(dtype)
+    except TypeError:
+        dt = np.dtype(object)
+    if dt not in (np.float32, np.float64):
+        raise PerceptionError(f"dtype must be float32 or float64, got {dtype!r:.20}")
     (m, dim), n = y64.shape, x64.shape[0]
-    dt = np.dtype(dtype)
     anchor_idx = np.zeros(0, dtype=np.intp)
     anchor_pos = np.zeros((0, dim))
     if anchors:
-        anchor_idx = np.asarray(list(anchors.keys()), dtype=np.intp)
-        anchor_pos = np.asarray(
-            [np.asarray(v, dtype=np.float64).reshape(-1) for v in anchors.values()]
-        )
-        if anchor_pos.shape != (len(anchor_idx), dim) or np.any(
-            (anchor_idx < -n) | (anchor_idx >= n)
+        try:
+            anchor_idx = np.asarray(list(anchors.keys()), dtype=np.intp)
+            anchor_pos = np.asarray(
+                [np.asarray(v, dtype=np.float64).reshape(-1) for v in anchors.values()]
+            )
+        except (TypeError, ValueError):
+            raise PerceptionError(
+                f"anchors must map node indices to ({dim},) positions, got {dict(anchors)!r:.60}"
+            ) from None
+        if (
+            anchor_pos.shape != (len(anchor_idx), dim)
+            or np.any((anchor_idx < -n) | (anchor_idx >= n))
+            or not np.all(np.isfinite(anchor_pos))
         ):
             raise PerceptionError(
-                f"anchors must map node indices in [-{n}, {n}) to ({dim},) positions"
+                f"anchors must map node indices in [-{n}, {n}) to finite ({dim},) positions"
             )
         anchor_idx = anchor_idx % n
 
@@ -289,5 +325,16 @@ def equalize_spacing(nodes: NDArray[np.floating], n: int | None = None) -> NDArr
     Returns:
         (n, D) nodes equally spaced in arc length; first and last nodes are kept.
     """
-    x = np.asarray(nodes, dtype=np.float64)
+    try:
+        x = np.asarray(nodes, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise PerceptionError(
+            f"nodes must be an (N, D) array of numbers, got {nodes!r:.60}"
+        ) from None
+    if x.ndim != 2 or len(x) < 2:
+        raise PerceptionError(f"equalize_spacing needs (N >= 2, D) nodes, got shape {x.shape}")
+    if not np.all(np.isfinite(x)):
+        raise PerceptionError("equalize_spacing: the nodes contain NaN or inf")
+    if n is not None and (not is_whole_number(n) or n < 2):
+        raise PerceptionError(f"equalize_spacing: n must be a whole number >= 2, got {n!r:.20}")
     return resample_polyline(x, len(x) if n is None else n)

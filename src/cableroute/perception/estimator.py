@@ -85,6 +85,23 @@ class Estimate:
         return self.unseen_nodes > 0
 
 
+def _check_fixtures(fixtures: object) -> NDArray[np.float64]:
+    """(K, 2) fixture points (a flat (2,) pair is one point); never re-read (K, 3) as (3K/2, 2)."""
+    try:
+        arr = np.asarray(fixtures, dtype=float)
+    except (TypeError, ValueError):
+        raise PerceptionError(f"fixtures must be a (K, 2) array, got {fixtures!r:.60}") from None
+    if arr.size == 0:
+        return arr.reshape(0, 2)
+    if arr.shape == (2,):
+        return arr.reshape(1, 2)
+    if arr.ndim != 2 or arr.shape[1] != 2:
+        raise PerceptionError(f"fixtures must be a (K, 2) array of x, y, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise PerceptionError("fixtures contain NaN or inf")
+    return arr
+
+
 class CableStateEstimator:
     """Estimates the cable's nodes and spatial state from RGB-D frames.
 
@@ -121,9 +138,7 @@ class CableStateEstimator:
         self.segmenter, self.segmenter_name = (
             (segmenter, type(segmenter).__name__) if segmenter else default_segmenter()
         )
-        self.fixtures = (
-            None if fixtures is None else np.asarray(fixtures, dtype=float).reshape(-1, 2)
-        )
+        self.fixtures = None if fixtures is None else _check_fixtures(fixtures)
         self.posts = None if posts is None else check_posts(posts)
         self.cable_radius = cable_radius
         self.cable_length = float(cable_length)
@@ -151,6 +166,11 @@ class CableStateEstimator:
             )
         if depth.shape != rgb.shape[:2]:
             raise PerceptionError(f"depth shape {depth.shape} does not match rgb {rgb.shape[:2]}")
+        if depth.dtype.kind != "f":
+            raise PerceptionError(
+                f"depth must be float metres, got dtype {depth.dtype} (convert raw depth first: "
+                "cableroute.rig.depth.raw_to_metres)"
+            )
         mask = np.asarray(self.segmenter.predict(rgb), dtype=bool)
         pixels = int(mask.sum())
         if pixels < MIN_MASK_PIXELS:

@@ -108,8 +108,15 @@ def pixel_rays(
     return norm[:, 0].astype(np.float64), norm[:, 1].astype(np.float64)
 
 
+def _as_float_array(value: object, name: str) -> NDArray[np.float64]:
+    try:
+        return np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise PerceptionError(f"{name} must be an array of numbers, got {value!r:.60}") from None
+
+
 def _check_points(points: NDArray[np.floating], name: str = "points") -> NDArray[np.float64]:
-    pts = np.asarray(points, dtype=np.float64)
+    pts = _as_float_array(points, name)
     if pts.ndim != 2 or pts.shape[1] not in (2, 3):
         raise PerceptionError(f"{name} must be an (M, 2|3) array, got shape {pts.shape}")
     return pts
@@ -130,15 +137,26 @@ def voxel_labels(
         integer grid key, so the result is deterministic.
     """
     pts = _check_points(points)
-    if not voxel > 0:
-        raise PerceptionError(f"voxel must be positive, got {voxel}")
+    try:
+        positive = bool(voxel > 0)
+    except TypeError:
+        positive = False
+    if not positive:
+        raise PerceptionError(f"voxel must be a positive number of metres, got {voxel!r:.40}")
     if pts.shape[0] == 0:
         return (
             np.zeros(0, dtype=np.intp),
             np.zeros((0, pts.shape[1])),
             np.zeros(0, dtype=np.int64),
         )
-    keys = np.floor(pts / voxel).astype(np.int64)
+    with np.errstate(over="ignore"):
+        cells = np.floor(pts / voxel)
+    if not np.all(np.abs(cells) < 2.0**62):
+        # cell indices beyond int64 (points spread over ~1e16 voxels, a tiny voxel): group by
+        # the float indices themselves, which still tell distinct cells apart
+        _, labels, counts = np.unique(cells, axis=0, return_inverse=True, return_counts=True)
+        return _centroids(pts, labels.reshape(-1), counts)
+    keys = cells.astype(np.int64)
     keys -= keys.min(axis=0)
     dims = keys.max(axis=0) + 1
     if float(np.prod(dims.astype(np.float64))) < 2**62:
@@ -146,7 +164,12 @@ def voxel_labels(
         _, labels, counts = np.unique(lin, return_inverse=True, return_counts=True)
     else:  # absurdly spread points: fall back to row-unique on the integer keys
         _, labels, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
-    labels = labels.reshape(-1)
+    return _centroids(pts, labels.reshape(-1), counts)
+
+
+def _centroids(
+    pts: NDArray[np.float64], labels: NDArray[np.intp], counts: NDArray[np.integer]
+) -> tuple[NDArray[np.intp], NDArray[np.float64], NDArray[np.int64]]:
     sums = np.zeros((counts.size, pts.shape[1]))
     for d in range(pts.shape[1]):
         sums[:, d] = np.bincount(labels, weights=pts[:, d], minlength=counts.size)
@@ -257,12 +280,20 @@ def distances_to_chain(
     Returns:
         (M,) Euclidean distance of each point to the nearest segment of the chain, m.
     """
-    p = np.asarray(points, dtype=np.float64)
-    x = np.asarray(nodes, dtype=np.float64)
+    p = _as_float_array(points, "points")
+    x = _as_float_array(nodes, "nodes")
     if p.ndim != 2 or x.ndim != 2 or p.shape[1] != x.shape[1]:
         raise PerceptionError(f"need (M, D) points and (N, D) nodes, got {p.shape} and {x.shape}")
     if x.shape[0] == 0:
         raise PerceptionError("distances_to_chain needs at least one node")
+    if not np.all(np.isfinite(x)):
+        raise PerceptionError("distances_to_chain: the nodes contain NaN or inf")
+    return chain_distances(p, x)
+
+
+def chain_distances(p: NDArray[np.float64], x: NDArray[np.float64]) -> NDArray[np.float64]:
+    """:func:`distances_to_chain` without its checks, for callers whose (M, D) float64 points
+    and (N >= 1, D) float64 nodes are already checked (a NaN node gives NaN distances)."""
     if p.shape[0] == 0:
         return np.zeros(0)
     if x.shape[0] == 1:

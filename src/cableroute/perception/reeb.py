@@ -60,8 +60,8 @@ from scipy.sparse.csgraph import connected_components, dijkstra, minimum_spannin
 from scipy.spatial import cKDTree
 
 from cableroute.core.errors import PerceptionError
-from cableroute.core.geometry import polyline_lengths, resample_polyline
-from cableroute.perception.pointcloud import distances_to_chain, voxel_labels
+from cableroute.core.geometry import is_whole_number, polyline_lengths, resample_polyline
+from cableroute.perception.pointcloud import chain_distances, voxel_labels
 from cableroute.perception.view import View, segment_hidden
 
 HIDDEN_FRACTION = 0.8
@@ -529,8 +529,8 @@ def initialize_chain(
     start_pos = np.asarray(fixed_end, dtype=np.float64).reshape(-1)
     if start_pos.shape != (dim,) or not np.all(np.isfinite(start_pos)):
         raise PerceptionError(f"fixed_end must be a finite ({dim},) position, got {start_pos}")
-    if n_nodes < 2:
-        raise PerceptionError(f"n_nodes must be >= 2, got {n_nodes}")
+    if not is_whole_number(n_nodes) or n_nodes < 2:
+        raise PerceptionError(f"n_nodes must be a whole number >= 2, got {n_nodes!r:.20}")
     if not (voxel > 0 and fine_voxel > 0 and fine_voxel <= voxel):
         raise PerceptionError(f"need 0 < fine_voxel <= voxel, got {fine_voxel}, {voxel}")
     pts = pts[np.all(np.isfinite(pts), axis=1)]
@@ -684,7 +684,7 @@ def initialize_chain(
     if length < min_length:
         return _fail(n_nodes, dim, f"chain too short: {length:.3f} m < {min_length} m", **diag)
     nodes = resample_polyline(line, n_nodes)
-    coverage = float(np.mean(distances_to_chain(pts, nodes) <= inlier_dist))
+    coverage = float(np.mean(chain_distances(pts, nodes) <= inlier_dist))
     message = f"chain of {length:.3f} m through {len(set(path))} of {n_coarse} Reeb nodes"
     if len(path) > len(set(path)):
         message += f", crossing itself {len(path) - len(set(path))} time(s)"

@@ -32,9 +32,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from cableroute.core.errors import PerceptionError
-from cableroute.core.geometry import polyline_lengths, resample_polyline
-from cableroute.perception.cpd import cpd_register, equalize_spacing, warm_sigma2
-from cableroute.perception.pointcloud import distances_to_chain
+from cableroute.core.geometry import is_whole_number, polyline_lengths, resample_polyline
+from cableroute.perception.cpd import cpd_register, warm_sigma2
+from cableroute.perception.pointcloud import chain_distances
 from cableroute.perception.reeb import initialize_chain
 from cableroute.perception.view import View
 
@@ -71,6 +71,21 @@ class TrackResult:
     iterations: int = 0
     unseen: int = 0
     visible_length: float = float("nan")
+
+
+def _check_anchors(anchors: Mapping[int, ArrayLike] | None) -> None:
+    """Refuse anchors CPD cannot use (checked on every frame, not only those CPD runs on)."""
+    if not anchors:
+        return
+    for k, v in dict(anchors).items():
+        try:
+            pos = np.asarray(v, dtype=np.float64)
+        except (TypeError, ValueError):
+            pos = np.full(0, np.nan)
+        if not is_whole_number(k) or pos.shape != (3,) or not np.all(np.isfinite(pos)):
+            raise PerceptionError(
+                f"anchors must map node indices to finite (3,) positions, got {k!r:.20}: {v!r:.60}"
+            )
 
 
 def _nearest_distance(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -156,10 +171,16 @@ class CableTracker:
         if fe.shape != (3,) or not np.all(np.isfinite(fe)):
             raise PerceptionError(f"fixed_end must be a finite (3,) position, got {self.fixed_end}")
         self.fixed_end = fe
-        if self.n_nodes < 3:
-            raise PerceptionError(f"n_nodes must be >= 3, got {self.n_nodes}")
-        if self.cable_length is not None and not self.cable_length > 0:
-            raise PerceptionError(f"cable_length must be positive, got {self.cable_length}")
+        n = self.n_nodes
+        if not is_whole_number(n) or n < 3:
+            raise PerceptionError(f"n_nodes must be a whole number >= 3, got {n!r:.20}")
+        length = self.cable_length
+        if length is not None and (
+            isinstance(length, bool)
+            or not isinstance(length, int | float | np.integer | np.floating)
+            or not length > 0
+        ):
+            raise PerceptionError(f"cable_length must be positive, got {length!r:.20}")
         self.reset()
 
     # ------------------------------------------------------------------ state
@@ -200,11 +221,16 @@ class CableTracker:
             A :class:`TrackResult`.
 
         Raises:
-            PerceptionError: if ``points`` is not an (M, 3) array.
+            PerceptionError: if ``points`` is not an (M, 3) array, or an anchor is not a node
+                index with a finite (3,) position.
         """
-        pts = np.asarray(points, dtype=np.float64)
+        try:
+            pts = np.asarray(points, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise PerceptionError(f"points must be an (M, 3) array, got {points!r:.60}") from None
         if pts.ndim != 2 or pts.shape[1] != 3:
             raise PerceptionError(f"points must be an (M, 3) array, got shape {pts.shape}")
+        _check_anchors(anchors)
         pts = pts[np.all(np.isfinite(pts), axis=1)]
         if self.axis_offset:
             pts = pts - np.array([0.0, 0.0, self.axis_offset])
@@ -341,7 +367,7 @@ class CableTracker:
             anchors=pins or None,
             anchor_weight=self.anchor_weight,
         )
-        nodes = equalize_spacing(self._extend_tip(pts, r.nodes), self.n_nodes)
+        nodes = resample_polyline(self._extend_tip(pts, r.nodes), self.n_nodes)
         q = self._quality(pts, nodes, previous=prior)
         if not q.ok:
             return None, q.reason
@@ -388,7 +414,7 @@ class CableTracker:
         # only points that belong to the tip: not nearer to another part of the chain (the loose
         # end touching the cable elsewhere must not pull it along that strand)
         own = np.linalg.norm(rel[cand], axis=1)
-        other = distances_to_chain(pts[cand], nodes[:-2])
+        other = chain_distances(pts[cand], nodes[:-2])
         beyond = along[cand][own < other]
         if len(beyond) < 3:
             return nodes
@@ -407,7 +433,7 @@ class CableTracker:
     ) -> _Quality:
         # the check's statistics need no more than ~1000 points (standard error ~1.5 %)
         pts = pts[:: -(-len(pts) // self.quality_points)]
-        d = distances_to_chain(pts, nodes)
+        d = chain_distances(pts, nodes)
         inl = d <= self.inlier_dist
         explained = float(inl.mean())
         residual = float(d[inl].mean()) if inl.any() else float("inf")
