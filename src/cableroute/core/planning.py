@@ -138,9 +138,70 @@ def _as_signs(values: SpatialState | ArrayLike, k: int, what: str) -> NDArray[np
 
 def _check_order(order: Sequence[int], k: int) -> NDArray[np.intp]:
     arr = np.asarray(order)
-    if arr.shape != (k,) or not np.array_equal(np.sort(arr), np.arange(k)):
+    try:
+        ok = arr.shape == (k,) and np.array_equal(np.sort(arr), np.arange(k))
+    except TypeError:  # None among the indices
+        ok = False
+    if not ok:
         raise PlanningError(f"order must be a permutation of 0..{k - 1}, got {list(order)}")
     return arr.astype(np.intp)
+
+
+FIXTURE_KINDS = ("single", "channel")
+
+
+def _positions(points: Sequence[FixturePoint]) -> NDArray[np.float64]:
+    """(K, 2) positions of fixture points, each checked: a finite (x, y), a finite radius
+    >= 0 and a known kind (a NaN position reached scipy's KD-tree, a NaN radius the route
+    geometry, with their own messages).
+
+    Raises:
+        PlanningError: naming the first bad fixture point.
+    """
+    rows = []
+    for i, p in enumerate(points):
+        name = getattr(p, "name", None)
+        label = f"fixture point {name}" if isinstance(name, str) else f"fixture point #{i}"
+        if not all(hasattr(p, a) for a in ("name", "position", "radius", "kind")):
+            raise PlanningError(f"{label}: expected a FixturePoint, got {p!r:.60}")
+        try:
+            xy = np.asarray(p.position, dtype=float)
+        except (TypeError, ValueError):
+            xy = np.full(0, np.nan)
+        if xy.shape != (2,) or not np.all(np.isfinite(xy)):
+            raise PlanningError(f"{label}: position must be finite (x, y), got {p.position!r:.60}")
+        radius = p.radius
+        if (
+            isinstance(radius, bool)
+            or not isinstance(radius, int | float | np.integer | np.floating)
+            or not (np.isfinite(radius) and radius >= 0)
+        ):
+            raise PlanningError(f"{label}: radius must be a finite number >= 0, got {radius!r:.40}")
+        if p.kind not in FIXTURE_KINDS:
+            raise PlanningError(f"{label}: kind must be 'single' or 'channel', got {p.kind!r:.40}")
+        rows.append(xy)
+    return np.array(rows, dtype=float).reshape(len(rows), 2)
+
+
+def _check_reach(reach: CableReach) -> None:
+    """Refuse a cable whose length check would compare against NaN or a negative length.
+
+    Raises:
+        PlanningError: naming the field.
+    """
+    if not isinstance(reach, CableReach):
+        raise PlanningError(f"reach must be a CableReach, got {type(reach).__name__}")
+    for name, low in (("length", None), ("radius", 0.0), ("clamp_length", 0.0), ("min_tail", 0.0)):
+        v = getattr(reach, name)
+        try:
+            ok = not isinstance(v, bool) and (
+                float(v) > 0.0 if low is None else (np.isfinite(float(v)) and float(v) >= low)
+            )
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
+            need = "a positive number of metres" if low is None else "finite metres >= 0"
+            raise PlanningError(f"cable {name} must be {need}, got {v!r:.40}")
 
 
 def routing_order(
@@ -168,12 +229,22 @@ def routing_order(
         return list(range(k))
     if k == 0:
         return []
-    pos = np.array([p.position for p in fixture_points], dtype=float).reshape(k, 2)
-    fe = None if fixed_end is None else np.asarray(fixed_end, dtype=float)[:2]
+    pos = _positions(fixture_points)
+    fe = None
+    if fixed_end is not None:
+        try:
+            fe = np.asarray(fixed_end, dtype=float).ravel()[:2]
+        except (TypeError, ValueError):
+            fe = np.full(0, np.nan)
+        if fe.shape != (2,) or not np.all(np.isfinite(fe)):
+            raise PlanningError(f"fixed_end must be (x, y[, heading]), got {fixed_end!r:.60}")
     if nodes is None:
         assert fe is not None
         return [int(i) for i in np.argsort(np.linalg.norm(pos - fe, axis=1), kind="stable")]
-    xy = np.asarray(nodes, dtype=float)[:, :2]
+    xy = np.asarray(nodes, dtype=float)
+    if xy.ndim != 2 or xy.shape[1] not in (2, 3):
+        raise PlanningError(f"nodes must be an (N, 2) or (N, 3) array, got shape {xy.shape}")
+    xy = xy[:, :2]
     if fe is not None and np.linalg.norm(xy[-1] - fe) < np.linalg.norm(xy[0] - fe):
         xy = xy[::-1]
     proj = project_onto_cable(xy, pos)
@@ -308,7 +379,12 @@ def goal_route(
     if k == 0:
         raise PlanningError("goal_route needs at least one fixture point")
     g = _as_signs(goal, k, "goal")
-    fe = np.asarray(reach.fixed_end, dtype=float).ravel()
+    centres = _positions(pts)
+    _check_reach(reach)
+    try:
+        fe = np.asarray(reach.fixed_end, dtype=float).ravel()
+    except (TypeError, ValueError):
+        fe = np.full(0, np.nan)
     if fe.shape[0] not in (2, 3) or not np.all(np.isfinite(fe)):
         raise PlanningError(f"fixed end must be (x, y) or (x, y, heading), got {reach.fixed_end!r}")
     start = fe[:2].copy()
@@ -317,7 +393,6 @@ def goal_route(
         clamp = float(reach.clamp_length)
         start = start + clamp * np.array([np.cos(fe[2]), np.sin(fe[2])])
     ordr = routing_order(pts) if order is None else [int(i) for i in _check_order(order, k)]
-    centres = np.array([p.position for p in pts], dtype=float).reshape(k, 2)
     radii = np.array([p.radius for p in pts], dtype=float) + float(reach.radius)
 
     def route(seq: list[int]) -> TautRoute:
@@ -390,7 +465,7 @@ def validate_goal(
     pts = list(fixture_points)
     k = len(pts)
     g = _as_signs(goal, k, "goal")
-    pos = np.array([p.position for p in pts], dtype=float).reshape(k, 2)
+    pos = _positions(pts)
     # KD-tree pairs: O(K log K), not all K^2 pairs.
     for a, b in sorted(cKDTree(pos).query_pairs(SAME_POSITION_TOL)) if k > 1 else ():
         if g[a] != g[b]:
@@ -400,9 +475,23 @@ def validate_goal(
                 f"({sign_word(int(g[a]))} vs {sign_word(int(g[b]))})"
             )
     if reach is None and fixed_end_xy is not None and cable_length is not None:
-        reach = CableReach(tuple(float(v) for v in fixed_end_xy)[:2], float(cable_length))
+        try:
+            reach = CableReach(tuple(float(v) for v in fixed_end_xy)[:2], float(cable_length))
+        except (TypeError, ValueError):
+            raise PlanningError(
+                f"fixed_end_xy must be (x, y) and cable_length a number, got {fixed_end_xy!r:.40} "
+                f"and {cable_length!r:.40}"
+            ) from None
     if reach is not None and k:
-        fe = np.asarray(reach.fixed_end, dtype=float).ravel()[:2]
+        _check_reach(reach)
+        try:
+            fe = np.asarray(reach.fixed_end, dtype=float).ravel()[:2]
+        except (TypeError, ValueError):
+            fe = np.full(0, np.nan)
+        if fe.shape != (2,) or not np.all(np.isfinite(fe)):
+            raise PlanningError(
+                f"fixed end must be (x, y) or (x, y, heading), got {reach.fixed_end!r:.60}"
+            )
         dist = np.linalg.norm(pos - fe, axis=1)
         for i in np.flatnonzero(dist > reach.length):
             raise PlanningError(
