@@ -35,6 +35,15 @@ def _is_number(v: Any) -> bool:
     return isinstance(v, int | float) and not isinstance(v, bool)
 
 
+def _is_finite(v: int | float) -> bool:
+    """``math.isfinite`` that calls an integer beyond the float range (``10**400``) not finite
+    instead of raising OverflowError."""
+    try:
+        return math.isfinite(v)
+    except OverflowError:
+        return False
+
+
 class _Reader:
     """Type-checked access to the parsed TOML with one-line errors naming file and key."""
 
@@ -68,7 +77,7 @@ class _Reader:
     def number(self, value: Any, key: str) -> float:
         if not _is_number(value):
             raise self.error(key, f"expected a number, got {_show(value)}")
-        if not math.isfinite(value):
+        if not _is_finite(value):
             raise self.error(key, f"expected a finite number, got {_show(value)}")
         return float(value)
 
@@ -100,7 +109,7 @@ class _Reader:
         ok = isinstance(value, list) and len(value) == n and all(_is_number(v) for v in value)
         if not ok:
             raise self.error(key, f"expected {what} numbers, got {_show(value)}")
-        if not all(math.isfinite(v) for v in value):
+        if not all(_is_finite(v) for v in value):
             raise self.error(key, f"expected {what} finite numbers, got {_show(value)}")
         return tuple(float(v) for v in value)
 

@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from cableroute.core.errors import PlanningError, ScenarioError
-from cableroute.core.geometry import polyline_lengths, resample_polyline, tangents
+from cableroute.core.geometry import is_whole_number, polyline_lengths, resample_polyline, tangents
 from cableroute.core.planning import validate_goal
 from cableroute.core.spatial import spatial_state
 from cableroute.scenario.cables import PRESETS, CableSpec
@@ -50,6 +50,36 @@ CONTACT_SLACK = 0.002
 """A single post sits this much further than touching from the goal route, m."""
 
 _DS = 0.004  # route sampling step, m
+
+
+def check_seed(seed: object, where: str) -> int:
+    """``seed`` as a whole number >= 0 (what ``np.random.default_rng`` reproduces).
+
+    Raises:
+        ScenarioError: another type (None would draw a different scenario on every call), or a
+            negative seed, named with ``where``.
+    """
+    if not is_whole_number(seed) or int(seed) < 0:  # type: ignore[call-overload]
+        raise ScenarioError(f"{where}: seed must be a whole number >= 0, got {seed!r:.40}")
+    return int(seed)  # type: ignore[call-overload]
+
+
+def check_table_size(table_size: object, where: str) -> NDArray[np.float64]:
+    """``table_size`` as two positive finite numbers (x, y), m.
+
+    Raises:
+        ScenarioError: anything else, named with ``where`` (a zero or NaN table made the
+            generator try all its attempts and advise fewer fixtures).
+    """
+    try:
+        table = np.asarray(table_size, dtype=float)
+    except (TypeError, ValueError):
+        table = np.full(0, np.nan)
+    if table.shape != (2,) or not np.all(np.isfinite(table)) or not np.all(table > 0):
+        raise ScenarioError(
+            f"{where}: table_size must be two positive numbers (x, y) in m, got {table_size!r:.40}"
+        )
+    return table
 
 
 def _lateral_curve(
@@ -294,10 +324,27 @@ def generate_scenario(
     Raises:
         ScenarioError: bad arguments, or no valid scenario in ``max_attempts`` attempts.
     """
-    if isinstance(n_fixtures, int | np.integer):
-        lo = hi = int(n_fixtures)
-    else:
+    check_seed(seed, "generate_scenario")
+    for arg, value, kind in (
+        ("cable", cable, CableSpec),
+        ("jitter", jitter, Jitter),
+        ("name", name, str),
+    ):
+        if value is not None and not isinstance(value, kind):
+            raise ScenarioError(
+                f"generate_scenario: {arg} must be a {kind.__name__} or None, got "
+                f"{type(value).__name__}"
+            )
+    if is_whole_number(n_fixtures):
+        lo = hi = int(n_fixtures)  # type: ignore[call-overload]
+    elif (
+        isinstance(n_fixtures, tuple | list)
+        and len(n_fixtures) == 2
+        and all(is_whole_number(v) for v in n_fixtures)
+    ):
         lo, hi = (int(v) for v in n_fixtures)
+    else:
+        lo = hi = 0
     if not 1 <= lo <= hi:
         raise ScenarioError(
             f"generate_scenario: n_fixtures must be >= 1 (lo <= hi), got {n_fixtures!r}"
@@ -320,7 +367,16 @@ def generate_scenario(
                 f"generate_scenario: unknown preset {preset!r}; known presets: {', '.join(PRESETS)}"
             )
         cable = PRESETS[preset]
-    table = np.asarray(table_size, dtype=float)
+    table = check_table_size(table_size, "generate_scenario")
+    if not (
+        isinstance(post_radius, int | float | np.number)
+        and not isinstance(post_radius, bool)
+        and 0.002 <= post_radius <= 0.05
+    ):
+        raise ScenarioError(
+            "generate_scenario: post_radius must be in [0.002, 0.05] m (a scenario's range), "
+            f"got {post_radius!r:.40}"
+        )
     rng = np.random.default_rng(seed)
     k = int(rng.integers(lo, hi + 1))
     kind = layout if layout != "random" else ("straight" if rng.random() < 0.5 else "polyline")
@@ -381,6 +437,9 @@ def perturb(scenario: Scenario, seed: int, *, max_attempts: int = 50) -> Scenari
     Raises:
         ScenarioError: no valid draw in ``max_attempts``.
     """
+    check_seed(seed, "perturb")
+    if not isinstance(scenario, Scenario):
+        raise ScenarioError(f"perturb: expected a Scenario, got {type(scenario).__name__}")
     rng = np.random.default_rng(seed)
     jit = scenario.jitter
     cab = scenario.cable

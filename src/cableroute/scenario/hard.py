@@ -523,6 +523,9 @@ def generate_hard_scenario(
     Raises:
         ScenarioError: unknown family, or no valid draw in ``max_attempts``.
     """
+    from cableroute.scenario.generate import check_seed, check_table_size
+
+    check_seed(seed, "generate_hard_scenario")
     fam = family_of_seed(seed) if family is None else family
     if fam not in HARD_FAMILIES:
         raise ScenarioError(
@@ -531,7 +534,7 @@ def generate_hard_scenario(
     rng = np.random.default_rng(seed)
     cable = PRESETS[str(rng.choice(list(PRESETS)))]
     layout_kind = str(rng.choice(HARD_LAYOUTS, p=LAYOUT_WEIGHTS))
-    table = np.asarray(table_size, dtype=float)
+    table = check_table_size(table_size, "generate_hard_scenario")
     for _ in range(max_attempts):
         draw = _attempt(rng, fam, cable, table, layout_kind, jitter or Jitter())
         if draw is None:

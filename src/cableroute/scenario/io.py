@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import contextlib
 import difflib
+import os
 import tomllib
 from dataclasses import fields, replace
 from importlib import resources
@@ -178,7 +180,7 @@ def scenario_from_dict(data: dict[str, Any], source: str | None = None) -> Scena
     Raises:
         ScenarioError: one line naming the file and the key at fault.
     """
-    rd = _Reader(Path(source).name if source else "<scenario>")
+    rd = _Reader(Path(str(source)).name if source else "<scenario>")
     if not isinstance(data, dict):
         raise rd.error("", f"expected a table at the top level, got {_show(data)}")
     if "format_version" not in data:
@@ -314,7 +316,7 @@ def scenario_from_dict(data: dict[str, Any], source: str | None = None) -> Scena
         jitter=jitter,
         table_size=table_size,
         description=description,
-        source=source,
+        source=source if source is None or isinstance(source, str | os.PathLike) else str(source),
     )
     validate_scenario(scenario)
     return scenario
@@ -388,6 +390,8 @@ def load_scenario(path_or_name: str | Path) -> Scenario:
         return generate_scenario(generated_seed(text, GENERATED_PREFIX))
     if isinstance(path_or_name, Path) or text.endswith(".toml") or "/" in text or "\\" in text:
         path = Path(path_or_name)
+        if "\0" in str(path):
+            raise ScenarioError(f"{str(path)!r}: a path cannot hold a NUL character")
         if path.exists() and not path.is_file() and not path.is_dir():
             raise ScenarioError(f"{path.name}: {str(path)!r} is not a regular file")
         try:
@@ -489,14 +493,32 @@ def save_scenario(s: Scenario, path: str | Path) -> Path:
 
     Returns:
         The path written.
+
+    Raises:
+        ScenarioError: the scenario is invalid, or the file cannot be written (a folder, a
+            path under a file, no permission); an existing file is then left as it was.
     """
     import tomli_w
 
     validate_scenario(s)
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     header = (
         f"# cableroute scenario {s.name!r} (written by cableroute.scenario.model.save_scenario)\n"
     )
-    path.write_text(header + tomli_w.dumps(scenario_to_dict(s)), encoding="utf-8")
+    text = header + tomli_w.dumps(scenario_to_dict(s))
+    if "\0" in str(path):
+        raise ScenarioError(f"{str(path)!r}: a path cannot hold a NUL character")
+    if path.is_dir():
+        raise ScenarioError(f"{path.name}: cannot write {str(path)!r}: it is a folder")
+    tmp = path.with_name(f".{path.name}.tmp")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp.write_text(text, encoding="utf-8")
+        os.replace(tmp, path)
+    except OSError as exc:
+        with contextlib.suppress(OSError):
+            tmp.unlink(missing_ok=True)
+        raise ScenarioError(
+            f"{path.name}: cannot write {str(path)!r}: {exc.strerror or exc}"
+        ) from None
     return path

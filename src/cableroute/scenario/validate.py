@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from cableroute.core.errors import ScenarioError
 from cableroute.core.geometry import polyline_lengths, resample_polyline
 from cableroute.scenario._reader import _Reader, _show
 from cableroute.scenario.model import TEXTURES, Scenario, _extend_to_length, point_polyline_distance
@@ -201,6 +202,43 @@ def _check_name(rd: _Reader, key: str, name: str) -> None:
         raise rd.error(key, f"{why}: {_show(name)}")
 
 
+def check_types(s: object) -> None:
+    """Refuse a ``Scenario`` built in Python with a wrong type in a field (which every later
+    check would meet as an AttributeError), or an object that is not a ``Scenario``.
+
+    Raises:
+        ScenarioError: naming the field and the type found.
+    """
+    from cableroute.scenario.cables import CableSpec
+    from cableroute.scenario.model import Appearance, CameraSpec, FixtureSpec, Jitter, Layout
+
+    if not isinstance(s, Scenario):
+        raise ScenarioError(f"<scenario>: expected a Scenario, got {type(s).__name__}")
+    try:
+        rd = _Reader(_label(s) if isinstance(s.name, str) else "<scenario>")
+    except TypeError:  # a source that is not a path
+        rd = _Reader("<scenario>")
+    for key, kind in (
+        ("name", str),
+        ("description", str),
+        ("cable", CableSpec),
+        ("layout", Layout),
+        ("camera", CameraSpec),
+        ("appearance", Appearance),
+        ("jitter", Jitter),
+    ):
+        value = getattr(s, key)
+        if not isinstance(value, kind):
+            raise rd.error(key, f"expected a {kind.__name__}, got {type(value).__name__}")
+    if not isinstance(s.fixtures, tuple | list):
+        raise rd.error(
+            "fixtures", f"expected a tuple of FixtureSpec, got {type(s.fixtures).__name__}"
+        )
+    for i, f in enumerate(s.fixtures):
+        if not isinstance(f, FixtureSpec):
+            raise rd.error(f"fixtures[{i}]", f"expected a FixtureSpec, got {type(f).__name__}")
+
+
 def validate_scenario(s: Scenario) -> None:
     """Check the values and the geometry of a scenario (hard errors only).
 
@@ -214,6 +252,7 @@ def validate_scenario(s: Scenario) -> None:
     Raises:
         ScenarioError: one line naming the file (or scenario) and the key at fault.
     """
+    check_types(s)
     check_ranges(s)
     rd = _Reader(_label(s))
     c = s.cable
@@ -372,6 +411,7 @@ def design_warnings(s: Scenario) -> list[str]:
     Returns:
         Messages, empty when all rules hold.
     """
+    check_types(s)
     out: list[str] = []
     c = s.cable
     route = s.goal_route_length()
