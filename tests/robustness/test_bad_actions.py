@@ -56,6 +56,10 @@ ACTIONS = [
     ("place-nan", _with(place=(math.nan, 0.0)), "action['place']: expected finite numbers"),
     ("holder-inf", _with(holder=(math.inf, 0.0)), "action['holder']: expected finite"),
     ("use-holder-2", _with(use_holder=2), "action['use_holder']: expected 0 or 1"),
+    ("kind-fraction", _with(kind=1.5), "action['kind']: expected 0 stretch"),
+    ("use-holder-fraction", _with(use_holder=0.5), "action['use_holder']: expected 0 or 1"),
+    ("pick-off-table", _with(pick=(100.0, 100.0)), "action['pick']: (100.000, 100.000) lies off"),
+    ("holder-off-table", _with(holder=(0.0, -0.41)), "action['holder']: (0.000, -0.410) lies off"),
 ]
 
 
@@ -78,3 +82,25 @@ def test_bad_actions_refused_before_anything_moves(case, env):
     assert "\n" not in str(e.value)
     assert env._steps == steps
     assert np.array_equal(env.task.true_nodes(), nodes)
+
+
+def test_step_after_the_episode_ended_is_refused():
+    """Stepping on after ``truncated`` (or ``terminated``) went on moving the cable and could
+    pay the goal's reward again; it is refused until ``reset``."""
+    from cableroute.envs.routing import CableRoutingEnv
+
+    env = CableRoutingEnv("default", width=64, height=48, depth_noise=False, max_steps=1)
+    try:
+        env.reset(seed=0)
+        stretch = {"kind": 0, "pick": (-0.1, 0.0), "place": (-0.1, 0.05)}
+        *_, truncated, _ = env.step(stretch)
+        assert truncated
+        nodes = env.task.true_nodes().copy()
+        with pytest.raises(PrimitiveError, match="the episode has ended") as e:
+            env.step(stretch)
+        assert "\n" not in str(e.value)
+        assert env._steps == 1 and np.array_equal(env.task.true_nodes(), nodes)
+        env.reset(seed=0)
+        env.step(stretch)  # a new episode steps again
+    finally:
+        env.close()

@@ -97,6 +97,22 @@ def _point(action: dict, key: str) -> tuple[float, float]:
     return float(xy[0]), float(xy[1])
 
 
+def _whole(value: Any) -> int:
+    """``value`` (a number or a one-element array) as an int, or -1 where it is not a whole
+    number (1.5 was read as 1)."""
+    try:
+        v = np.asarray(value).item()
+    except (TypeError, ValueError):
+        return -1
+    if isinstance(v, bool):
+        return int(v)
+    if isinstance(v, int):
+        return v
+    if isinstance(v, float) and np.isfinite(v) and v.is_integer():
+        return int(v)
+    return -1
+
+
 def _parse_action(
     action: Any,
 ) -> tuple[str, tuple[float, float], tuple[float, float], tuple[float, float] | None]:
@@ -111,10 +127,7 @@ def _parse_action(
     if isinstance(raw, str) and raw in KINDS:
         kind = raw
     else:
-        try:
-            k = int(np.asarray(raw).item())
-        except (TypeError, ValueError):
-            k = -1
+        k = _whole(raw)
         if isinstance(raw, bool) or not 0 <= k < len(KINDS):
             raise PrimitiveError(
                 f"action['kind']: expected 0 stretch, 1 cross or 2 insert, got {raw!r:.40}"
@@ -123,10 +136,7 @@ def _parse_action(
     pick, place = _point(action, "pick"), _point(action, "place")
     holder = None
     if kind != "stretch":
-        try:
-            use = int(np.asarray(action.get("use_holder", 0)).item())
-        except (TypeError, ValueError):
-            use = -1
+        use = _whole(action.get("use_holder", 0))
         if use not in (0, 1):
             raise PrimitiveError(
                 f"action['use_holder']: expected 0 or 1, got {action.get('use_holder')!r:.40}"
@@ -200,6 +210,7 @@ class CableRoutingEnv(gym.Env):
         )
         self.task = None
         self._steps = 0
+        self._ended = ""  # why the episode ended ("" while it runs)
 
     # ---------------------------------------------------------------- API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -218,13 +229,19 @@ class CableRoutingEnv(gym.Env):
             depth_noise=self.depth_noise,
         )
         self._steps = 0
+        self._ended = ""
         return self._observe(), self._info()
 
     def step(self, action: dict):
         if self.task is None:
             raise RuntimeError("call reset() before step()")
+        if self._ended:
+            raise PrimitiveError(
+                f"the episode has ended ({self._ended}); call reset() before step()"
+            )
         task = self.task
         kind, pick, place, holder = _parse_action(action)
+        self._check_on_table(pick, place, holder)
         extra: dict[str, Any] = {"kind": kind, "failure_mode": None}
         r0 = task.robots[0]
         self._steps += 1
@@ -241,6 +258,7 @@ class CableRoutingEnv(gym.Env):
                 task.release_all()
         except SimulationError as exc:
             extra["error"] = str(exc)
+            self._ended = "truncated: the simulation stopped"
             return self._observe(), 0.0, False, True, self._info(**extra)
         why = overstretched(task.reading().to_dict(), self.config.limits)
         if why:
@@ -251,6 +269,8 @@ class CableRoutingEnv(gym.Env):
         reached = kind != "stretch" and info["goal_reached"] and not why
         terminated = bool(reached or why)
         truncated = self._steps >= self.max_steps and not terminated
+        if terminated or truncated:
+            self._ended = "terminated" if terminated else f"truncated after {self._steps} steps"
         return self._observe(), float(reached), terminated, bool(truncated), info
 
     def render(self):
@@ -263,6 +283,22 @@ class CableRoutingEnv(gym.Env):
             self.task.close()
 
     # ------------------------------------------------------------ helpers
+    def _check_on_table(self, *points: tuple[float, float] | None) -> None:
+        """Refuse a point off the table (the action space's bounds, 1 mm of slack): a pick at
+        (100, 100) sent an arm 140 m across the scene for a minute of simulation.
+
+        Raises:
+            PrimitiveError: naming the point and the table's extent.
+        """
+        tx, ty = self.base_scenario.table_size
+        names = ("pick", "place", "holder")
+        for name, xy in zip(names, points, strict=True):
+            if xy is not None and (abs(xy[0]) > tx / 2 + 1e-3 or abs(xy[1]) > ty / 2 + 1e-3):
+                raise PrimitiveError(
+                    f"action[{name!r}]: ({xy[0]:.3f}, {xy[1]:.3f}) lies off the table "
+                    f"(x in [{-tx / 2:.3f}, {tx / 2:.3f}], y in [{-ty / 2:.3f}, {ty / 2:.3f}] m)"
+                )
+
     def _run(self, kind: str, pick, place) -> dict:
         """One primitive on the task's arms, its yaw from the cable state a policy sees."""
         nodes = self.task.observe().nodes
