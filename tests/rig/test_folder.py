@@ -226,3 +226,13 @@ def test_camera_file_of_another_size_is_refused(tmp_path):
     )
     with pytest.raises(RecordingError, match="640x480 px images"):
         FolderCamera(rec, camera_file=tmp_path / "c.json")
+
+
+@pytest.mark.parametrize("k", [3, -4, 1.0, "0"], ids=["past-end", "before-start", "float", "text"])
+def test_frame_outside_the_recording_is_named(tmp_path, k):
+    """An IndexError (or a TypeError from list indexing) before."""
+    cam = FolderCamera(_recording(tmp_path))
+    with pytest.raises(RecordingError, match="no frame") as e:
+        cam.frame(k)
+    _one_line(e)
+    assert cam.frame(-1).timestamp == cam.frame(2).timestamp

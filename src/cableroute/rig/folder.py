@@ -262,7 +262,17 @@ class FolderCamera:
         return len(self.frames)
 
     def frame(self, k: int) -> RGBDFrame:
-        """The ``k``-th frame of the recording (0-based position, not the frame number)."""
+        """The ``k``-th frame of the recording (0-based position, not the frame number; negative
+        counts from the end).
+
+        Raises:
+            RecordingError: ``k`` is not a whole number or lies outside the recording.
+        """
+        n = len(self.frames)
+        if isinstance(k, bool) or not isinstance(k, int | np.integer) or not -n <= k < n:
+            raise RecordingError(
+                f"{self.path}: no frame {k!r:.20}; the recording has {n} (0..{n - 1})"
+            )
         f = self.frames[k]
         return RGBDFrame(
             rgb=read_rgb(f.rgb, self.intrinsics),
