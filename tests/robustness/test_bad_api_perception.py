@@ -167,3 +167,200 @@ def test_estimator_refuses_raw_integer_depth():
         pose=POSE,
     )
     refused(lambda: _estimator().update(frame), "depth must be float metres")
+
+
+# ---------------------------------------------------------------- segmenters and image readers
+
+FRAME = np.full((48, 64, 3), 90, np.uint8)
+FRAME[20:26, :] = (200, 20, 20)
+
+
+@pytest.fixture(scope="module")
+def unet():
+    from cableroute.perception.segmenter import Segmenter
+
+    return Segmenter.default()
+
+
+BAD_FRAMES = [
+    ("float01", FRAME / 255.0, "as_rgb"),
+    ("float255", FRAME.astype(np.float32), "as_rgb"),
+    ("uint16", FRAME.astype(np.uint16) * 257, "as_rgb"),
+    ("int64", FRAME.astype(np.int64), "int64 array"),
+    ("bool", FRAME > 100, "bool array"),
+    ("one-channel", FRAME[..., :1], "as_rgb"),
+    ("rgba", np.dstack([FRAME, FRAME[..., :1]]), "as_rgb"),
+    ("channel-first", np.moveaxis(FRAME, -1, 0), "channel-first"),
+    ("list", FRAME.tolist(), "a list"),
+    ("ragged", [[1, 2], [3]], "ragged"),
+    ("none", None, "NoneType"),
+    ("empty", FRAME[:0], "shape"),
+]
+
+
+@pytest.mark.parametrize("method", ["predict", "predict_proba", "predict_logits"])
+@pytest.mark.parametrize("case", BAD_FRAMES, ids=[c[0] for c in BAD_FRAMES])
+def test_segmenter_names_the_frame_it_refuses(unet, method, case):
+    refused(lambda: getattr(unet, method)(case[1]), "rgb must be an .H, W, 3. uint8")
+    refused(lambda: getattr(unet, method)(case[1]), case[2])
+
+
+@pytest.mark.parametrize("case", BAD_FRAMES, ids=[c[0] for c in BAD_FRAMES])
+def test_color_filter_names_the_frame_it_refuses(case):
+    from cableroute.perception.segmenter import ColorFilterSegmenter
+
+    refused(lambda: ColorFilterSegmenter().predict(case[1]), "rgb must be an .H, W, 3. uint8")
+
+
+def test_frames_beyond_the_pixel_limit_are_refused_without_being_read(unet):
+    from cableroute.perception import image_io
+
+    big = np.lib.stride_tricks.as_strided(FRAME, (20000, 20000, 3), (0, 0, 1))  # no memory
+    assert big.shape[0] * big.shape[1] > image_io.MAX_FRAME_PIXELS
+    refused(lambda: unet.predict(big), r"MP\) is larger than")
+
+
+@pytest.mark.parametrize("shape", [(1, 1), (4, 1), (3, 5), (1, 4000)])
+def test_tiny_and_thin_frames_keep_their_shape(unet, shape):
+    """A 1x1 frame's probabilities came back (4, 1) float64 (OpenCV read it as a scalar)."""
+    rgb = np.ascontiguousarray(np.broadcast_to(FRAME[22, 30], (*shape, 3)))
+    proba, mask = unet.predict_proba(rgb), unet.predict(rgb)
+    assert proba.shape == mask.shape == shape and proba.dtype == np.float32
+    np.testing.assert_array_equal(mask, proba > unet.threshold)
+
+
+def test_views_segment_like_their_contiguous_copies(unet):
+    frame = np.random.default_rng(0).integers(0, 256, (48, 64, 3), dtype=np.uint8)
+    frame[20:26] = (200, 20, 20)
+    for view in (frame[:, ::-1], frame[::-1], frame[::2, ::2], np.asfortranarray(frame)):
+        copy = np.ascontiguousarray(view)
+        np.testing.assert_array_equal(unet.predict(view), unet.predict(copy))
+        np.testing.assert_array_equal(unet.predict_proba(view), unet.predict_proba(copy))
+
+
+@pytest.mark.parametrize("width", [0, -1, NAN, INF, "a", True], ids=str)
+def test_bad_cable_width_refused_in_constructor_and_per_call(unet, width):
+    """Per call, 0 meant "unknown, but no second pass", -1 a clipped negative scale, NaN a
+    ValueError from int(), text a TypeError."""
+    from cableroute.perception.segmenter import Segmenter
+
+    refused(lambda: Segmenter.default(cable_width_px=width), "cable_width_px must be a positive")
+    refused(lambda: unet.predict(FRAME, cable_width_px=width), "cable_width_px must be a positive")
+
+
+@pytest.mark.parametrize(
+    "options, phrase",
+    [
+        ({"threads": 0}, "threads must be a whole number >= 1"),
+        ({"threads": -1}, "threads must be a whole number >= 1"),
+        ({"threads": "two"}, "threads must be a whole number >= 1"),
+        ({"threshold": "a"}, "threshold must lie in"),
+        ({"scales": ["auto"]}, "scales must be one of"),
+        ({"edges": ["none"]}, "edges must be one of"),
+        ({"cable_width": 5}, "unknown segmenter option 'cable_width'"),
+    ],
+    ids=[
+        "threads-0",
+        "threads-negative",
+        "threads-text",
+        "threshold-text",
+        "scales-list",
+        "edges-list",
+        "unknown-option",
+    ],
+)
+def test_bad_segmenter_options_refused(options, phrase):
+    from cableroute.perception.segmenter import Segmenter
+
+    refused(lambda: Segmenter.default(**options), phrase)
+
+
+def test_segmenter_loaders_refuse_non_paths_and_non_bytes():
+    from cableroute.perception.segmenter import Segmenter
+
+    refused(lambda: Segmenter.from_checkpoint(None), "weights path must be a path")
+    refused(lambda: Segmenter.from_bytes("abc", {"format_version": 1}), "must be bytes")
+    refused(lambda: Segmenter.from_checkpoint("x.pt", foo=1), "unknown segmenter option")
+
+
+MASKS = [
+    ("rgb", FRAME, "mask must be an .H, W. bool array"),
+    ("text", "abc", "mask must be an .H, W. bool array"),
+    ("none", None, "mask must be an .H, W. bool array"),
+    ("nan", np.full((4, 4), NAN), "NaN"),
+]
+
+
+@pytest.mark.parametrize("case", MASKS, ids=[c[0] for c in MASKS])
+def test_measure_cable_width_refuses_what_is_not_a_mask(case):
+    """An RGB frame or a float mask reached OpenCV's distanceTransform assertion."""
+    from cableroute.perception.segmenter import measure_cable_width
+
+    refused(lambda: measure_cable_width(case[1]), case[2])
+
+
+def test_measure_cable_width_reads_numbers_as_a_mask():
+    from cableroute.perception.segmenter import measure_cable_width
+
+    m = np.zeros((40, 60), bool)
+    m[10:17, 5:55] = True
+    w = measure_cable_width(m)
+    assert measure_cable_width(m.astype(np.uint8) * 255) == w
+    assert measure_cable_width(m.astype(np.float32)[..., None]) == w
+    assert measure_cable_width(np.ones((5, 5), bool)) == INF
+
+
+@pytest.mark.parametrize(
+    "kwargs, phrase",
+    [
+        ({"open_px": "a"}, "open_px must be a whole number"),
+        ({"open_px": 10**9}, "open_px must be a whole number"),
+        ({"min_area": -5}, "min_area must be a whole number"),
+        ({"thresholds": {"hue_ranges": [[0, 8]], "sat_min": 1, "val_min": 1}}, "from_dict"),
+    ],
+    ids=["open-text", "open-huge", "min-area-negative", "thresholds-dict"],
+)
+def test_color_filter_options_refused(kwargs, phrase):
+    """A huge open_px made OpenCV build a 1e9-pixel structuring element."""
+    from cableroute.perception.segmenter import ColorFilterSegmenter
+
+    refused(lambda: ColorFilterSegmenter(**kwargs), phrase)
+
+
+def test_hsv_thresholds_refuse_text_bounds():
+    from cableroute.perception.color_filter import HSVThresholds
+
+    refused(lambda: HSVThresholds(((0, 8),), "a", 1), "sat_min must be a whole number")
+    refused(lambda: HSVThresholds((("a", 8),), 1, 1), "hue_ranges must be")
+
+
+def test_as_rgb_refuses_a_float_image_outside_0_1():
+    """A 0..255 float image was clipped to nearly all white without a word."""
+    from cableroute.perception.image_io import as_rgb
+
+    refused(lambda: as_rgb(FRAME.astype(np.float32)), "divide it by 255")
+    refused(lambda: as_rgb(FRAME / 255.0 - 0.5), r"must lie in \[0, 1\]")
+    np.testing.assert_array_equal(as_rgb(FRAME / 255.0), FRAME)
+    np.testing.assert_array_equal(as_rgb(np.float32(1.0 + 1e-4) * np.ones((2, 2, 3))), 255)
+
+
+def test_image_io_refuses_non_paths_and_bad_options(tmp_path):
+    from cableroute.perception import image_io
+
+    refused(lambda: image_io.read_rgb(None), "image path must be a path")
+    refused(lambda: image_io.read_rgb(tmp_path), "is a folder")
+    refused(lambda: image_io.read_mask(3), "mask path must be a path")
+    refused(lambda: image_io.list_images(None), "image folder must be a path")
+    refused(lambda: image_io.write_rgb(tmp_path / "a.jpg", FRAME, jpeg_quality="a"), "jpeg_q")
+    refused(lambda: list(image_io.iter_video(tmp_path / "v.mp4", every=1.5)), "every must be")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_read_mask_refuses_nan(tmp_path):
+    """A float TIFF mask of NaN was read as all background."""
+    import cv2
+
+    from cableroute.perception.image_io import read_mask
+
+    cv2.imwrite(str(tmp_path / "m.tif"), np.full((4, 4), NAN, np.float32))
+    refused(lambda: read_mask(tmp_path / "m.tif"), "holds NaN")

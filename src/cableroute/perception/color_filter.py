@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from cableroute.core.errors import PerceptionError
+from cableroute.core.geometry import is_whole_number
 
 
 @dataclass(frozen=True)
@@ -38,6 +39,20 @@ class HSVThresholds:
     def __post_init__(self) -> None:
         if not self.hue_ranges:
             raise PerceptionError("HSVThresholds needs at least one hue range")
+        for name in ("sat_min", "val_min", "sat_max", "val_max"):
+            v = getattr(self, name)
+            if not is_whole_number(v):
+                raise PerceptionError(f"HSVThresholds.{name} must be a whole number, got {v!r:.40}")
+        for r in self.hue_ranges:
+            if (
+                not isinstance(r, (tuple, list))
+                or len(r) != 2
+                or not all(is_whole_number(v) for v in r)
+            ):
+                raise PerceptionError(
+                    f"HSVThresholds.hue_ranges must be (low, high) pairs of whole numbers, "
+                    f"got {r!r:.40}"
+                )
         for lo, hi in self.hue_ranges:
             if not (0 <= lo <= hi <= 179):
                 raise PerceptionError(
@@ -82,12 +97,28 @@ outside the hue ranges.
 
 
 def _check_rgb(rgb: NDArray[np.uint8]) -> NDArray[np.uint8]:
-    a = np.asarray(rgb)
-    if a.dtype != np.uint8:
-        raise PerceptionError(f"expected a uint8 RGB image, got dtype {a.dtype}")
-    if a.ndim != 3 or a.shape[2] != 3 or a.shape[0] < 1 or a.shape[1] < 1:
-        raise PerceptionError(f"expected an (H, W, 3) RGB image, got shape {a.shape}")
-    return a
+    from cableroute.perception.image_io import check_rgb
+
+    return check_rgb(rgb, "rgb")
+
+
+MAX_OPEN_PX = 255
+"""Largest structuring element of the cleanup, px (a larger one only erases the cable)."""
+
+
+def check_cleanup(open_px: object, min_area: object) -> None:
+    """The cleanup parameters of :func:`clean_mask`.
+
+    Raises:
+        PerceptionError: ``open_px`` is not a whole number in 0..:data:`MAX_OPEN_PX`, or
+            ``min_area`` not a whole number >= 0.
+    """
+    if not is_whole_number(open_px) or not 0 <= open_px <= MAX_OPEN_PX:
+        raise PerceptionError(
+            f"open_px must be a whole number of pixels in 0..{MAX_OPEN_PX}, got {open_px!r:.40}"
+        )
+    if not is_whole_number(min_area) or min_area < 0:
+        raise PerceptionError(f"min_area must be a whole number >= 0 px, got {min_area!r:.40}")
 
 
 def hsv_in_range(rgb: NDArray[np.uint8], thresholds: HSVThresholds = RED_ROPE) -> NDArray[np.bool_]:
@@ -101,6 +132,11 @@ def hsv_in_range(rgb: NDArray[np.uint8], thresholds: HSVThresholds = RED_ROPE) -
         (H, W) bool, True where the pixel's colour is within the bounds.
     """
     a = _check_rgb(rgb)
+    if not isinstance(thresholds, HSVThresholds):
+        raise PerceptionError(
+            f"thresholds must be HSVThresholds (HSVThresholds.from_dict for a dict), "
+            f"got {type(thresholds).__name__}"
+        )
     hsv = cv2.cvtColor(np.ascontiguousarray(a), cv2.COLOR_RGB2HSV)
     out = np.zeros(a.shape[:2], dtype=np.uint8)
     t = thresholds
@@ -125,6 +161,7 @@ def clean_mask(
     Returns:
         (H, W) bool.
     """
+    check_cleanup(open_px, min_area)
     m = np.asarray(mask).astype(np.uint8)
     if open_px > 1:
         k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (open_px, open_px))

@@ -193,6 +193,10 @@ def _mean_colours(
 
 def _sigmoid(z: NDArray[np.float32]) -> NDArray[np.float32]:
     """1 / (1 + exp(-z)) as float32 (OpenCV: 2.5 times faster than numpy here)."""
-    e = cv2.exp(cv2.multiply(np.asarray(z, dtype=np.float32), -1.0))
+    z = np.asarray(z, dtype=np.float32)
+    if z.shape in ((1, 1), (4, 1)):
+        # OpenCV's arithmetic reads these as a scalar: a 1x1 frame came back (4, 1) float64
+        return (1.0 / (1.0 + np.exp(-z))).astype(np.float32)
+    e = cv2.exp(cv2.multiply(z, -1.0))
     e += np.float32(1.0)
     return cv2.divide(1.0, e)

@@ -21,6 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from cableroute.core.errors import PerceptionError
+from cableroute.core.geometry import is_whole_number
 
 IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff", ".webp")
 """File suffixes read as images (case-insensitive)."""
@@ -30,6 +31,22 @@ VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".webm", ".m4v", ".mpg", ".mpe
 
 CHANNEL_ORDER = "RGB"
 """The channel order of every image this module returns or expects."""
+
+
+def as_path(value: object, what: str) -> Path:
+    """``value`` (a str or path-like) as a :class:`Path`.
+
+    Raises:
+        PerceptionError: ``value`` is not a path (None, a number), naming ``what``.
+    """
+    if isinstance(value, Path):
+        return value
+    if isinstance(value, str) or hasattr(value, "__fspath__"):
+        try:
+            return Path(value)  # type: ignore[arg-type]
+        except TypeError:
+            pass
+    raise PerceptionError(f"{what} must be a path, got {type(value).__name__}")
 
 
 def is_image(path: str | Path) -> bool:
@@ -42,6 +59,65 @@ def is_video(path: str | Path) -> bool:
     return Path(path).suffix.lower() in VIDEO_SUFFIXES
 
 
+MAX_FRAME_PIXELS = 2**27
+"""Most pixels (H x W, about 134 MP) of a frame the segmenters accept: a frame costs them
+about 30 bytes a pixel, so a larger one would take several GB and tens of seconds."""
+
+
+def describe_array(value: object) -> str:
+    """A few words on what ``value`` is, for an error message: its dtype and shape if an
+    array, its type (and shape as an array) otherwise."""
+    if isinstance(value, np.ndarray):
+        dtype = str(value.dtype)
+        return f"{'an' if dtype[0] in 'aeiou' else 'a'} {dtype} array of shape {value.shape}"
+    kind = type(value).__name__
+    try:
+        a = np.asarray(value)
+    except (TypeError, ValueError):
+        return f"a {kind} that is not a rectangular array (ragged?)"
+    if a.dtype == object or a.ndim == 0:
+        return f"a {kind}" if a.dtype == object or isinstance(value, str) else f"a {kind} scalar"
+    return f"a {kind} (as an array: {a.dtype}, shape {a.shape})"
+
+
+def check_rgb(rgb: object, name: str = "rgb") -> NDArray[np.uint8]:
+    """``rgb`` as an (H, W, 3) uint8 array (not copied when it is one), of at most
+    :data:`MAX_FRAME_PIXELS` pixels.
+
+    Raises:
+        PerceptionError: one line naming ``name``, what it is and what is expected, with a hint
+            when :func:`as_rgb` or a transpose would convert it.
+    """
+    a = rgb if isinstance(rgb, np.ndarray) else None
+    if a is None:
+        try:
+            a = np.asarray(rgb)
+        except (TypeError, ValueError):
+            a = None
+    if a is not None and a.dtype == np.uint8 and a.ndim == 3 and a.shape[2] == 3 and a.size:
+        pixels = a.shape[0] * a.shape[1]
+        if pixels > MAX_FRAME_PIXELS:
+            raise PerceptionError(
+                f"{name}: a {a.shape[0]}x{a.shape[1]} frame ({pixels / 1e6:.0f} MP) is larger "
+                f"than the {MAX_FRAME_PIXELS / 1e6:.0f} MP accepted; downscale it first"
+            )
+        return a
+    hint = ""
+    if a is not None and a.ndim == 3 and a.shape[0] in (3, 4) and a.shape[2] not in (1, 3, 4):
+        hint = " (channel-first? use np.moveaxis(rgb, 0, -1))"
+    elif a is not None and a.size and a.ndim in (2, 3) and (a.ndim == 2 or a.shape[2] in (1, 3, 4)):
+        if a.dtype in (np.uint8, np.uint16) or np.issubdtype(a.dtype, np.floating):
+            hint = " (convert it with cableroute.perception.image_io.as_rgb)"
+    raise PerceptionError(
+        f"{name} must be an (H, W, 3) uint8 RGB image, got {describe_array(rgb)}{hint}"
+    )
+
+
+FLOAT_SLACK = 0.5 / 255.0
+"""How far outside [0, 1] a float image may stray and still be read (half a grey level: it
+rounds to 0 or 255)."""
+
+
 def _to_uint8(img: NDArray) -> NDArray[np.uint8]:
     if img.dtype == np.uint8:
         return img
@@ -50,8 +126,18 @@ def _to_uint8(img: NDArray) -> NDArray[np.uint8]:
     if np.issubdtype(img.dtype, np.floating):
         if not np.all(np.isfinite(img)):
             raise PerceptionError("a floating-point image holds NaN or inf values")
+        lo, hi = float(img.min()), float(img.max())
+        if lo < -FLOAT_SLACK or hi > 1.0 + FLOAT_SLACK:
+            hint = "; a 0..255 image? divide it by 255" if hi > 1.0 + FLOAT_SLACK else ""
+            raise PerceptionError(
+                f"a floating-point image must lie in [0, 1], got values in [{lo:.4g}, {hi:.4g}]"
+                f"{hint}"
+            )
         return np.clip(np.round(img * 255.0), 0, 255).astype(np.uint8)
-    raise PerceptionError(f"unsupported image dtype {img.dtype}")
+    raise PerceptionError(
+        f"unsupported image dtype {img.dtype} (expected uint8, uint16 or float in [0, 1]"
+        + ("; .astype(np.uint8) for 0..255 values)" if img.dtype.kind in "iu" else ")")
+    )
 
 
 def as_rgb(img: NDArray, *, order: str = "RGB") -> NDArray[np.uint8]:
@@ -65,13 +151,22 @@ def as_rgb(img: NDArray, *, order: str = "RGB") -> NDArray[np.uint8]:
     Raises:
         PerceptionError: an unsupported shape, dtype or order.
     """
-    a = np.asarray(img)
+    try:
+        a = np.asarray(img)
+    except (TypeError, ValueError):
+        raise PerceptionError(f"expected an image array, got {describe_array(img)}") from None
     if order not in ("RGB", "BGR"):
         raise PerceptionError(f"channel order must be 'RGB' or 'BGR', got {order!r}")
     if a.ndim == 2:
         a = np.repeat(a[..., None], 3, axis=2)
     if a.ndim != 3 or a.shape[2] not in (1, 3, 4) or 0 in a.shape:
-        raise PerceptionError(f"expected an (H, W), (H, W, 3) or (H, W, 4) image, got {a.shape}")
+        hint = ""
+        if a.ndim == 3 and a.shape[0] in (1, 3, 4) and a.shape[2] not in (1, 3, 4):
+            hint = " (channel-first? use np.moveaxis(img, 0, -1))"
+        raise PerceptionError(
+            "expected an (H, W), (H, W, 3) or (H, W, 4) image, got "
+            f"{a.shape if isinstance(img, np.ndarray) else describe_array(img)}{hint}"
+        )
     if a.shape[2] == 1:
         a = np.repeat(a, 3, axis=2)
     a = _to_uint8(a[..., :3])
@@ -123,7 +218,9 @@ def read_rgb(path: str | Path) -> NDArray[np.uint8]:
         PerceptionError: the file is missing or is not a readable image (a JPEG cut short
             is refused, not decoded grey-filled).
     """
-    p = Path(path)
+    p = as_path(path, "image path")
+    if p.is_dir():
+        raise PerceptionError(f"image {p} is a folder, not an image file")
     if not p.is_file():
         raise PerceptionError(f"image {p} not found")
     if p.suffix.lower() in (".jpg", ".jpeg"):  # 8-bit; IMREAD_COLOR applies EXIF orientation
@@ -156,12 +253,16 @@ def read_mask(path: str | Path) -> NDArray[np.bool_]:
     Raises:
         PerceptionError: the file is missing or unreadable.
     """
-    p = Path(path)
+    p = as_path(path, "mask path")
+    if p.is_dir():
+        raise PerceptionError(f"mask {p} is a folder, not an image file")
     if not p.is_file():
         raise PerceptionError(f"mask {p} not found")
     m = cv2.imread(str(p), cv2.IMREAD_UNCHANGED | cv2.IMREAD_ANYDEPTH)
     if m is None:
         raise PerceptionError(f"could not read mask {p}")
+    if m.dtype.kind == "f" and np.isnan(m).any():
+        raise PerceptionError(f"mask {p} holds NaN values")
     if m.ndim == 3:
         m = m[..., :3].max(axis=2)
     if m.dtype == np.uint16 and m.max() > 255:
@@ -172,9 +273,13 @@ def read_mask(path: str | Path) -> NDArray[np.bool_]:
 
 def write_rgb(path: str | Path, rgb: NDArray[np.uint8], *, jpeg_quality: int = 95) -> Path:
     """Write an (H, W, 3) uint8 RGB image; the format follows the suffix (PNG, JPEG, ...)."""
+    if not is_whole_number(jpeg_quality) or not 0 <= jpeg_quality <= 100:
+        raise PerceptionError(
+            f"jpeg_quality must be a whole number in 0..100, got {jpeg_quality!r:.40}"
+        )
     p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
     a = as_rgb(rgb)
+    p.parent.mkdir(parents=True, exist_ok=True)
     params = (
         [cv2.IMWRITE_JPEG_QUALITY, int(jpeg_quality)]
         if p.suffix.lower() in (".jpg", ".jpeg")
@@ -203,7 +308,7 @@ def list_images(folder: str | Path) -> list[Path]:
     Raises:
         PerceptionError: ``folder`` is not a folder or holds no image.
     """
-    d = Path(folder)
+    d = as_path(folder, "image folder")
     if not d.is_dir():
         raise PerceptionError(f"{d} is not a folder")
     files = sorted(p for p in d.iterdir() if p.is_file() and is_image(p))
@@ -231,7 +336,7 @@ def paired_images(images: str | Path, masks: str | Path) -> list[tuple[Path, Pat
     Raises:
         PerceptionError: a folder is missing or no image has a mask.
     """
-    if not Path(masks).is_dir():
+    if not as_path(masks, "mask folder").is_dir():
         raise PerceptionError(f"mask folder {masks} is not a folder")
     pairs = [(p, m) for p in list_images(images) if (m := find_mask(masks, p)) is not None]
     if not pairs:
@@ -255,7 +360,7 @@ class VideoInfo:
 
 
 def _open_video(path: str | Path) -> cv2.VideoCapture:
-    p = Path(path)
+    p = as_path(path, "video path")
     if not p.is_file():
         raise PerceptionError(f"video {p} not found")
     cap = cv2.VideoCapture(str(p))
@@ -283,8 +388,8 @@ def iter_video(path: str | Path, *, every: int = 1) -> Iterator[tuple[int, NDArr
     Raises:
         PerceptionError: the file cannot be opened, or yields no frame at all.
     """
-    if every < 1:
-        raise PerceptionError(f"every must be >= 1, got {every}")
+    if not is_whole_number(every) or every < 1:
+        raise PerceptionError(f"every must be a whole number >= 1, got {every!r:.40}")
     cap = _open_video(path)
     try:
         i = 0

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 from dataclasses import replace
 from importlib import resources
 from pathlib import Path
@@ -37,9 +38,16 @@ import torch
 from numpy.typing import NDArray
 
 from cableroute.core.errors import PerceptionError
+from cableroute.core.geometry import is_whole_number
 from cableroute.core.state_dicts import state_dict_misfit
-from cableroute.perception.color_filter import RED_ROPE, HSVThresholds, color_filter_mask
+from cableroute.perception.color_filter import (
+    RED_ROPE,
+    HSVThresholds,
+    check_cleanup,
+    color_filter_mask,
+)
 from cableroute.perception.edge_refine import GuidedEdges, refine_edges, refined_mask
+from cableroute.perception.image_io import as_path, check_rgb, describe_array
 from cableroute.perception.unet import (
     UNet,
     build_unet,
@@ -67,25 +75,80 @@ EDGE_MODES = ("guided", "none")
 
 
 def measure_cable_width(mask: NDArray[np.bool_]) -> float:
-    """Median width of the cable(s) in a mask, px (NaN for an empty mask).
+    """Median width of the cable(s) in a mask, px (NaN for an empty mask, inf for a mask
+    without background).
 
     From the distance transform on the mask's ridge (pixels that are a local maximum of the
     distance to the nearest background pixel): a ridge value ``d`` means a local diameter of
     ``2 d - 1`` pixels (the distance runs to the centre of the first background pixel).
+
+    Args:
+        mask: (H, W) bool (or any numbers: cable where non-zero; (H, W, 1) is accepted).
+
+    Raises:
+        PerceptionError: ``mask`` is not an (H, W) array of numbers, or holds NaN.
     """
-    m = np.asarray(mask, dtype=np.uint8)
+    m = _check_mask(mask)
     if not m.any():
         return float("nan")
+    if m.all():
+        return float("inf")  # no background pixel to measure to
     d = cv2.distanceTransform(m, cv2.DIST_L2, 5)
     ridge = (d >= cv2.dilate(d, np.ones((3, 3), np.uint8))) & (d > 0)
     return float(2.0 * np.median(d[ridge]) - 1.0)
 
 
+def _check_mask(mask: Any) -> NDArray[np.uint8]:
+    """``mask`` as an (H, W) uint8 array of 0 / 1 (see :func:`measure_cable_width`)."""
+    if isinstance(mask, np.ndarray) and mask.dtype == np.bool_ and mask.ndim == 2:
+        return np.asarray(mask, dtype=np.uint8)
+    try:
+        m = np.asarray(mask)
+    except (TypeError, ValueError):
+        m = None
+    if m is not None and m.ndim == 3 and m.shape[2] == 1:
+        m = m[..., 0]
+    if m is None or m.ndim != 2 or m.dtype.kind not in "biuf":
+        raise PerceptionError(f"mask must be an (H, W) bool array, got {describe_array(mask)}")
+    if m.dtype.kind == "f" and np.isnan(m).any():
+        raise PerceptionError("mask must be an (H, W) bool array; it holds NaN")
+    return (m != 0).view(np.uint8)
+
+
 def _check_rgb(rgb: NDArray[np.uint8]) -> NDArray[np.uint8]:
-    a = np.asarray(rgb)
-    if a.dtype != np.uint8 or a.ndim != 3 or a.shape[2] != 3 or 0 in a.shape:
-        raise PerceptionError(f"expected an (H, W, 3) uint8 RGB image, got {a.dtype} {a.shape}")
-    return a
+    return check_rgb(rgb, "rgb")
+
+
+def _check_width(value: Any, name: str = "cable_width_px") -> float | None:
+    """``value`` as a positive finite width in px, or None."""
+    if value is None:
+        return None
+    if not _is_real(value) or not (math.isfinite(value) and value > 0):
+        raise PerceptionError(
+            f"{name} must be a positive number of pixels (or None: unknown), got {value!r:.40}"
+        )
+    return float(value)
+
+
+def _is_real(value: Any) -> bool:
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(
+        value, (bool, np.bool_)
+    )
+
+
+CONSTRUCTOR_OPTIONS = ("threshold", "cable_width_px", "scales", "edges")
+"""The options :meth:`Segmenter.from_bytes`, :meth:`~Segmenter.from_checkpoint` and
+:meth:`~Segmenter.default` pass on to the constructor."""
+
+
+def _check_option_names(options: dict[str, Any]) -> None:
+    unknown = sorted(set(options) - set(CONSTRUCTOR_OPTIONS))
+    if unknown:
+        raise PerceptionError(
+            f"unknown segmenter option{'s' if len(unknown) > 1 else ''} "
+            f"{', '.join(map(repr, unknown))}; expected {', '.join(CONSTRUCTOR_OPTIONS)}"
+            " or threads"
+        )
 
 
 def _sha256(data: bytes) -> str:
@@ -132,8 +195,6 @@ def _pixel_size(value: Any, key: str, source: str) -> tuple[int, int]:
 
 def _check_options(config: dict[str, Any], source: str) -> None:
     """The weights config's ``threshold`` and ``train_cable_width_px``, when present."""
-    import math
-
     t = config.get("threshold", 0.5)
     if not isinstance(t, (int, float)) or isinstance(t, bool) or not 0.0 < t < 1.0:
         raise PerceptionError(f"{source}: threshold: expected a number in (0, 1), got {t!r}")
@@ -241,24 +302,27 @@ class Segmenter:
         self.config = dict(config or {})
         if edges is None:
             edges = str(self.config.get("edges", "none"))
-        if edges not in EDGE_MODES:
+        if not isinstance(edges, str) or edges not in EDGE_MODES:
             raise PerceptionError(f"edges must be one of {EDGE_MODES}, got {edges!r}")
         self.edges: GuidedEdges | None = GuidedEdges() if edges == "guided" else None
         self.net_threshold = float(self.config.get("threshold", 0.5))
         if threshold is None:
             threshold = self.edges.threshold if self.edges else self.net_threshold
-        if not 0.0 < float(threshold) < 1.0:
-            raise PerceptionError(f"threshold must lie in (0, 1), got {threshold}")
+        if not _is_real(threshold) or not 0.0 < float(threshold) < 1.0:
+            raise PerceptionError(f"threshold must lie in (0, 1), got {threshold!r:.40}")
         self.threshold = float(threshold)
+        if not is_whole_number(threads) or threads < 1:
+            raise PerceptionError(
+                f"threads must be a whole number >= 1 (at most {MAX_THREADS} are used), "
+                f"got {threads!r:.40}"
+            )
         n = max(1, min(int(threads), MAX_THREADS))
         if torch.get_num_threads() > n:
             torch.set_num_threads(n)
         lo, hi = self.config.get("train_cable_width_px", LEGACY_TRAIN_WIDTH_PX)
         self.train_width_range = (float(lo), float(hi))
-        self.cable_width_px = None if cable_width_px is None else float(cable_width_px)
-        if self.cable_width_px is not None and not self.cable_width_px > 0:
-            raise PerceptionError(f"cable_width_px must be positive, got {cable_width_px}")
-        if scales not in SCALE_MODES:
+        self.cable_width_px = _check_width(cable_width_px)
+        if not isinstance(scales, str) or scales not in SCALE_MODES:
             raise PerceptionError(f"scales must be one of {SCALE_MODES}, got {scales!r}")
         self.scales = scales
         self.stride = int(model.unshuffle) * 2 ** int(model.depth)
@@ -289,6 +353,7 @@ class Segmenter:
         ``options`` go to the constructor (``cable_width_px``, ``scales``, ``edges``,
         ``threshold``).
         """
+        _check_option_names(options)
         if not isinstance(config, dict):
             raise PerceptionError(
                 f"{source}: the weights' json must be an object, got {type(config).__name__}"
@@ -296,6 +361,11 @@ class Segmenter:
         if config.get("format_version") != 1:
             raise PerceptionError(
                 f"{source}: unsupported weights format_version {config.get('format_version')!r}"
+            )
+        if not isinstance(weights, bytes | bytearray | memoryview):
+            raise PerceptionError(
+                f"{source}: the weights must be bytes (the .pt file's), "
+                f"got {type(weights).__name__}"
             )
         want = config.get("sha256")
         if want is not None and _sha256(weights) != want:
@@ -317,7 +387,8 @@ class Segmenter:
         Raises:
             PerceptionError: missing or unreadable files, or a SHA-256 mismatch.
         """
-        p = Path(path)
+        _check_option_names(options)
+        p = as_path(path, "segmentation weights path")
         if p.suffix == ".json":
             p = p.with_suffix(".pt")
         if not p.is_file():
@@ -356,6 +427,7 @@ class Segmenter:
             PerceptionError: the weights are not shipped with this installation, or their
                 hash does not match.
         """
+        _check_option_names(options)
         return load_packaged(
             WEIGHTS_PACKAGE, f"{WEIGHTS_SUBDIR}/{WEIGHTS_STEM}", threads=threads, **options
         )
@@ -369,7 +441,14 @@ class Segmenter:
         constructor's), otherwise ``max(input_size) / max(H, W)``; the scaled frame's long
         side is kept within 64 px .. 4 x ``max(input_size)``.
         """
+        if not (
+            isinstance(shape, tuple | list)
+            and len(shape) >= 2
+            and all(is_whole_number(v) and v > 0 for v in shape[:2])
+        ):
+            raise PerceptionError(f"shape must be a frame's (H, W, ...), got {shape!r:.40}")
         h, w = int(shape[0]), int(shape[1])
+        cable_width_px = _check_width(cable_width_px)
         width = cable_width_px if cable_width_px is not None else self.cable_width_px
         long_side = max(self.input_size)
         s = self.train_width_px / width if width else long_side / max(h, w)
@@ -413,6 +492,7 @@ class Segmenter:
         """Logits (:meth:`predict_logits`) and the scale of the pass they come from."""
         a = _check_rgb(rgb)
         h, w = a.shape[:2]
+        cable_width_px = _check_width(cable_width_px)
         width = cable_width_px if cable_width_px is not None else self.cable_width_px
         s = self.input_scale(a.shape, width)
         z = self._logits_at(a, s)
@@ -453,9 +533,10 @@ class Segmenter:
         Returns:
             (H, W) float32 in [0, 1].
         """
-        z, s = self._logits(rgb, cable_width_px)
+        a = _check_rgb(rgb)
+        z, s = self._logits(a, cable_width_px)
         if self.edges is not None:
-            return refine_edges(rgb, z, self.edges.at_scale(s))
+            return refine_edges(a, z, self.edges.at_scale(s))
         return (1.0 / (1.0 + np.exp(-np.clip(z, -60, 60)))).astype(np.float32)
 
     def predict(
@@ -465,10 +546,11 @@ class Segmenter:
 
         ``predict_proba(rgb) > threshold``, computed more cheaply.
         """
-        z, s = self._logits(rgb, cable_width_px)
+        a = _check_rgb(rgb)
+        z, s = self._logits(a, cable_width_px)
         if self.edges is not None:
             edges = replace(self.edges.at_scale(s), threshold=self.threshold)
-            return refined_mask(rgb, z, edges)
+            return refined_mask(a, z, edges)
         t = float(np.log(self.threshold / (1.0 - self.threshold)))
         return z > t
 
@@ -510,6 +592,12 @@ class ColorFilterSegmenter:
     def __init__(
         self, thresholds: HSVThresholds = RED_ROPE, *, open_px: int = 3, min_area: int = 40
     ) -> None:
+        if not isinstance(thresholds, HSVThresholds):
+            raise PerceptionError(
+                f"thresholds must be HSVThresholds (HSVThresholds.from_dict for a dict), "
+                f"got {type(thresholds).__name__}"
+            )
+        check_cleanup(open_px, min_area)
         self.thresholds = thresholds
         self.open_px = open_px
         self.min_area = min_area
