@@ -14,11 +14,14 @@ from cableroute.core.errors import PerceptionError
 from cableroute.perception import (
     CableTracker,
     cpd_register,
+    depth_to_points,
     distances_to_chain,
     equalize_spacing,
     initialize_chain,
+    table_points_filter,
     voxel_downsample,
 )
+from cableroute.perception.pointcloud import post_points_filter
 
 NAN, INF = math.nan, math.inf
 T = np.linspace(0.0, 1.0, 200)
@@ -27,6 +30,9 @@ PRIOR = np.stack([np.linspace(-0.3, 0.3, 50), np.zeros(50), np.full(50, 0.005)],
 FIXED_END = (-0.3, 0.0, 0.005)
 INTR = CameraIntrinsics.from_fovy(8, 6, 40.0)
 POSE = CameraPose.look_at((0.0, 0.0, 1.0), (0.0, 0.0, 0.0))
+DEPTH = np.ones((6, 8))
+MASK = np.ones((6, 8), bool)
+POSTS = [[0.0, 0.0, 0.01, 0.1]]
 
 
 def refused(call, phrase: str) -> None:
@@ -364,3 +370,32 @@ def test_read_mask_refuses_nan(tmp_path):
 
     cv2.imwrite(str(tmp_path / "m.tif"), np.full((4, 4), NAN, np.float32))
     refused(lambda: read_mask(tmp_path / "m.tif"), "holds NaN")
+
+
+POINT_OPTIONS = [
+    (
+        "min-depth-text",
+        lambda: depth_to_points(DEPTH, MASK, INTR, POSE, min_depth="a"),
+        "min_depth",
+    ),
+    (
+        "max-depth-none",
+        lambda: depth_to_points(DEPTH, MASK, INTR, POSE, max_depth=None),
+        "max_depth",
+    ),
+    ("intrinsics-none", lambda: depth_to_points(DEPTH, MASK, None, POSE), "intrinsics must be"),
+    ("pose-none", lambda: depth_to_points(DEPTH, MASK, INTR, None), "pose must be"),
+    ("depth-ragged", lambda: depth_to_points([[1.0], [1.0, 2.0]], MASK, INTR, POSE), "depth"),
+    ("z-min-text", lambda: table_points_filter(LINE, "a", 1.0), "z_min must be a number"),
+    ("z-max-nan", lambda: table_points_filter(LINE, 0.0, NAN), "z_max must be"),
+    ("radius-text", lambda: post_points_filter(LINE, POSTS, "a"), "cable_radius must be"),
+    ("radius-nan", lambda: post_points_filter(LINE, POSTS, NAN), "cable_radius must be"),
+    ("margin-text", lambda: post_points_filter(LINE, POSTS, 0.005, margin="a"), "margin must"),
+    ("posts-text", lambda: post_points_filter(LINE, "abc", 0.005), "posts must be"),
+]
+
+
+@pytest.mark.parametrize("case", POINT_OPTIONS, ids=[c[0] for c in POINT_OPTIONS])
+def test_point_cloud_options_refused_by_name(case):
+    """Text options were a TypeError from a comparison, a NaN radius kept every point."""
+    refused(case[1], case[2])

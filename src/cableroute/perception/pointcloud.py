@@ -44,8 +44,11 @@ def depth_to_points(
     Raises:
         PerceptionError: on wrong shapes or dtypes.
     """
-    depth = np.asarray(depth)
-    mask = np.asarray(mask)
+    depth = _as_array(depth, "depth")
+    mask = _as_array(mask, "mask")
+    _check_camera(intrinsics, pose)
+    min_depth = _real(min_depth, "min_depth")
+    max_depth = _real(max_depth, "max_depth")
     if depth.ndim != 2:
         raise PerceptionError(f"depth must be an (H, W) array, got shape {depth.shape}")
     if not np.issubdtype(depth.dtype, np.floating):
@@ -90,8 +93,9 @@ def pixel_rays(
     Returns:
         (M,) normalised coordinates in the camera frame (multiply by the z-depth for metres).
     """
-    u = np.asarray(u, dtype=np.float64).reshape(-1)
-    v = np.asarray(v, dtype=np.float64).reshape(-1)
+    u = _as_float_array(u, "u").reshape(-1)
+    v = _as_float_array(v, "v").reshape(-1)
+    _check_intrinsics(intrinsics)
     if not intrinsics.has_distortion or u.size == 0:
         return (u - intrinsics.cx) / intrinsics.fx, (v - intrinsics.cy) / intrinsics.fy
     import cv2
@@ -106,6 +110,41 @@ def pixel_rays(
         norm = cv2.undistortPoints(pix, K, dist, criteria=criteria)
     norm = norm.reshape(-1, 2)
     return norm[:, 0].astype(np.float64), norm[:, 1].astype(np.float64)
+
+
+def _as_array(value: object, name: str) -> NDArray:
+    try:
+        return np.asarray(value)
+    except (TypeError, ValueError):  # a ragged list
+        raise PerceptionError(f"{name} must be an array, got {type(value).__name__}") from None
+
+
+def _real(value: object, name: str) -> float:
+    """``value`` as a float; NaN is left for the range checks to refuse.
+
+    Raises:
+        PerceptionError: text, None or another non-number, naming ``name``.
+    """
+    if isinstance(value, bool | np.bool_) or not isinstance(
+        value, int | float | np.integer | np.floating
+    ):
+        raise PerceptionError(f"{name} must be a number, got {value!r:.40}")
+    return float(value)
+
+
+def _check_camera(intrinsics: object, pose: object) -> None:
+    """Refuse ``intrinsics`` that are not :class:`CameraIntrinsics` or a ``pose`` that is not a
+    :class:`CameraPose` (their attributes were an AttributeError deep inside)."""
+    _check_intrinsics(intrinsics)
+    if not isinstance(pose, CameraPose):
+        raise PerceptionError(f"pose must be a CameraPose, got {type(pose).__name__}")
+
+
+def _check_intrinsics(intrinsics: object) -> None:
+    if not isinstance(intrinsics, CameraIntrinsics):
+        raise PerceptionError(
+            f"intrinsics must be CameraIntrinsics, got {type(intrinsics).__name__}"
+        )
 
 
 def _as_float_array(value: object, name: str) -> NDArray[np.float64]:
@@ -207,6 +246,9 @@ def table_points_filter(
     pts = _check_points(points)
     if pts.shape[1] != 3:
         raise PerceptionError(f"table_points_filter needs (M, 3) points, got {pts.shape}")
+    for name, v in (("z_min", z_min), ("z_max", z_max)):
+        if np.isnan(_real(v, name)):
+            raise PerceptionError(f"{name} must be a number of metres, got nan")
     if z_min > z_max:
         raise PerceptionError(f"need z_min <= z_max, got {z_min} > {z_max}")
     z = pts[:, 2]
@@ -219,7 +261,7 @@ def check_posts(posts: NDArray[np.floating]) -> NDArray[np.float64]:
     Raises:
         PerceptionError: another shape, or a non-finite value.
     """
-    arr = np.asarray(posts, dtype=np.float64)
+    arr = _as_float_array(posts, "posts")
     if arr.size == 0:
         return arr.reshape(0, 4)
     if arr.ndim != 2 or arr.shape[1] != 4 or not np.all(np.isfinite(arr)):
@@ -259,6 +301,9 @@ def post_points_filter(
     if pts.shape[1] != 3:
         raise PerceptionError(f"post_points_filter needs (M, 3) points, got {pts.shape}")
     cyl = check_posts(posts)
+    for name, v in (("cable_radius", cable_radius), ("margin", margin)):
+        if not np.isfinite(_real(v, name)):
+            raise PerceptionError(f"{name} must be a finite number of metres, got {v!r:.40}")
     if len(cyl) == 0 or len(pts) == 0:
         return pts
     dist = np.linalg.norm(pts[:, None, :2] - cyl[None, :, :2], axis=2)  # (M, K)
