@@ -106,3 +106,50 @@ def test_good_input_plans_as_before():
     plan = plan_route([-1, 1], [1, -1], [point(), GOOD], reach=REACH)
     assert [s.fixture for s in plan.steps] == ["A", "B"]
     assert routing_order([point(), GOOD], fixed_end=(-0.3, 0.0, 0.0)) == [0, 1]
+
+
+@pytest.mark.parametrize("points", [None, 3, "AB", GOOD], ids=["none", "number", "text", "one"])
+def test_fixture_points_that_are_not_a_sequence_refused(points):
+    """``plan_route(..., None)`` was a TypeError ('NoneType' object is not iterable)."""
+    for call in (
+        lambda: plan_route([1], [1], points),
+        lambda: validate_goal([1], points),
+        lambda: goal_route([1], points, REACH),
+        lambda: routing_order(points, fixed_end=(0.0, 0.0)),
+    ):
+        with pytest.raises(PlanningError, match="fixture_points must be a sequence") as e:
+            call()
+        assert "\n" not in str(e.value)
+
+
+# ---------------------------------------------------------------- core geometry helpers
+
+GEOMETRY = [
+    ("tangents-one-point", lambda g: g.tangents([[0.0, 0.0, 0.0]]), r"tangents needs an \(M>=2"),
+    ("tangents-none", lambda g: g.tangents(None), r"tangents needs an \(M>=2"),
+    ("tangents-text", lambda g: g.tangents("abc"), "tangents needs an .M, D. array of numbers"),
+    ("lengths-1d", lambda g: g.polyline_lengths([1.0, 2.0]), r"polyline_lengths needs an \(M, D"),
+    ("resample-text", lambda g: g.resample_polyline("ab", 3), "resample_polyline needs an"),
+    ("wrap-text", lambda g: g.wrap_angle("a"), "angle must be a number of radians"),
+    ("wrap-none", lambda g: g.wrap_angle(None), "angle must be a number of radians"),
+    ("rotation-text", lambda g: g.rotation_z("a"), "yaw must be a number of radians"),
+]
+
+
+@pytest.mark.parametrize("case", GEOMETRY, ids=[c[0] for c in GEOMETRY])
+def test_geometry_helpers_name_the_argument(case):
+    """np.gradient's 'Shape of array too small', an AxisError, or str + float's TypeError."""
+    from cableroute.core import geometry
+
+    with pytest.raises(ValueError, match=case[2]) as e:
+        case[1](geometry)
+    assert "\n" not in str(e.value)
+
+
+def test_geometry_helpers_keep_numbers():
+    from cableroute.core.geometry import rotation_z, tangents, wrap_angle
+
+    assert wrap_angle(np.float32(4.0)) == pytest.approx(4.0 - 2 * math.pi)
+    assert wrap_angle(np.array(1.0)) == 1.0
+    np.testing.assert_allclose(rotation_z(np.int64(0)), np.eye(3))
+    np.testing.assert_allclose(tangents([[0.0, 0.0], [2.0, 0.0]]), [[1.0, 0.0], [1.0, 0.0]])

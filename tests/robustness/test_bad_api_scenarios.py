@@ -127,3 +127,14 @@ def test_save_scenario_writes_and_replaces(tmp_path):
 
 def test_load_scenario_refuses_a_nul_in_the_path():
     refused(lambda: load_scenario("a\0b.toml"), "NUL")
+
+
+@pytest.mark.parametrize("value", [None, "default", {}], ids=["none", "text", "dict"])
+def test_scenario_to_dict_and_goal_is_feasible_refuse_a_non_scenario(value):
+    """Both were an AttributeError ('NoneType' object has no attribute 'cable')."""
+    from cableroute.scenario.generate import goal_is_feasible
+    from cableroute.scenario.io import scenario_to_dict
+
+    refused(lambda: scenario_to_dict(value), "expected a Scenario")
+    refused(lambda: goal_is_feasible(value), "expected a Scenario")
+    assert scenario_to_dict(DEFAULT)["name"] == DEFAULT.name

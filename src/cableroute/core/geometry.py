@@ -17,7 +17,7 @@ def polyline_lengths(points: NDArray[np.floating]) -> NDArray[np.float64]:
     Returns:
         (M,) arc length from the first point to each point, in the points' units.
     """
-    pts = np.asarray(points, dtype=np.float64)
+    pts = _polyline(points, "polyline_lengths", 0)
     seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
     return np.concatenate([[0.0], np.cumsum(seg)])
 
@@ -45,9 +45,7 @@ def resample_polyline(points: NDArray[np.floating], n: int) -> NDArray[np.float6
     Returns:
         (n, D) points.
     """
-    pts = np.asarray(points, dtype=np.float64)
-    if pts.ndim != 2 or pts.shape[0] < 2:
-        raise ValueError(f"resample_polyline needs an (M>=2, D) array, got shape {pts.shape}")
+    pts = _polyline(points, "resample_polyline", 2)
     if not is_whole_number(n) or n < 2:
         raise ValueError(f"resample_polyline needs a whole number n >= 2, got {n!r:.20}")
     s = polyline_lengths(pts)
@@ -60,6 +58,34 @@ def resample_polyline(points: NDArray[np.floating], n: int) -> NDArray[np.float6
     return out
 
 
+def _polyline(points: object, who: str, min_points: int) -> NDArray[np.float64]:
+    """``points`` as an (M >= min_points, D) float64 array.
+
+    Raises:
+        ValueError: one line naming ``who`` and what it got.
+    """
+    try:
+        pts = np.asarray(points, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(
+            f"{who} needs an (M, D) array of numbers for points, got {type(points).__name__}"
+        ) from None
+    if pts.ndim != 2 or pts.shape[0] < min_points:
+        m = f"M>={min_points}" if min_points else "M"
+        raise ValueError(f"{who} needs an ({m}, D) array for points, got shape {pts.shape}")
+    return pts
+
+
+def _angle(value: object, name: str) -> None:
+    """Refuse an angle that is not a number (text, None)."""
+    if isinstance(value, str | bytes) or value is None:
+        raise ValueError(f"{name} must be a number of radians, got {value!r:.40}")
+    try:
+        float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number of radians, got {value!r:.40}") from None
+
+
 def tangents(points: NDArray[np.floating]) -> NDArray[np.float64]:
     """Unit tangents of an ordered polyline by central differences (one-sided at the ends).
 
@@ -68,8 +94,11 @@ def tangents(points: NDArray[np.floating]) -> NDArray[np.float64]:
 
     Returns:
         (M, D) unit vectors (zero where the local segment has zero length).
+
+    Raises:
+        ValueError: ``points`` is not an (M >= 2, D) array of numbers.
     """
-    pts = np.asarray(points, dtype=np.float64)
+    pts = _polyline(points, "tangents", 2)
     t = np.gradient(pts, axis=0)
     norm = np.linalg.norm(t, axis=1, keepdims=True)
     return np.divide(t, norm, out=np.zeros_like(t), where=norm > 1e-12)
@@ -77,10 +106,16 @@ def tangents(points: NDArray[np.floating]) -> NDArray[np.float64]:
 
 def rotation_z(yaw: float) -> NDArray[np.float64]:
     """3x3 rotation matrix about +z by ``yaw`` radians."""
+    _angle(yaw, "yaw")
     c, s = np.cos(yaw), np.sin(yaw)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
 def wrap_angle(angle: float) -> float:
-    """Wrap an angle in radians to [-pi, pi)."""
+    """Wrap an angle in radians to [-pi, pi).
+
+    Raises:
+        ValueError: ``angle`` is not a number.
+    """
+    _angle(angle, "angle")
     return float((angle + np.pi) % (2.0 * np.pi) - np.pi)

@@ -150,6 +150,20 @@ def _check_order(order: Sequence[int], k: int) -> NDArray[np.intp]:
 FIXTURE_KINDS = ("single", "channel")
 
 
+def _point_list(fixture_points: object) -> list[FixturePoint]:
+    """``fixture_points`` as a list (each point is checked by :func:`_positions`).
+
+    Raises:
+        PlanningError: ``fixture_points`` is not a sequence (None, a number, one point, text).
+    """
+    if isinstance(fixture_points, str | bytes | dict) or not hasattr(fixture_points, "__iter__"):
+        raise PlanningError(
+            "fixture_points must be a sequence of FixturePoint (scenario.fixture_points()), "
+            f"got {type(fixture_points).__name__}"
+        )
+    return list(fixture_points)  # type: ignore[call-overload]
+
+
 def _positions(points: Sequence[FixturePoint]) -> NDArray[np.float64]:
     """(K, 2) positions of fixture points, each checked: a finite (x, y), a finite radius
     >= 0 and a known kind (a NaN position reached scipy's KD-tree, a NaN radius the route
@@ -224,6 +238,7 @@ def routing_order(
     Returns:
         K indices; ties keep scenario order.
     """
+    fixture_points = _point_list(fixture_points)
     k = len(fixture_points)
     if nodes is None and fixed_end is None:
         return list(range(k))
@@ -374,7 +389,7 @@ def goal_route(
         PlanningError: no route exists (the clamp inside a post, two posts the cable must pass
             between closer than its diameter) or the inputs disagree.
     """
-    pts = list(fixture_points)
+    pts = _point_list(fixture_points)
     k = len(pts)
     if k == 0:
         raise PlanningError("goal_route needs at least one fixture point")
@@ -462,7 +477,7 @@ def validate_goal(
     Raises:
         PlanningError: with a one-line message naming the first problem found.
     """
-    pts = list(fixture_points)
+    pts = _point_list(fixture_points)
     k = len(pts)
     g = _as_signs(goal, k, "goal")
     pos = _positions(pts)
@@ -541,7 +556,7 @@ def plan_route(
     Raises:
         PlanningError: the goal is invalid (see :func:`validate_goal`) or the inputs disagree.
     """
-    pts = list(fixture_points)
+    pts = _point_list(fixture_points)
     k = len(pts)
     cur = _as_signs(current, k, "current state")
     ordr = routing_order(pts) if order is None else list(_check_order(order, k))

@@ -26,6 +26,7 @@ from cableroute.scenario.cables import PRESETS, CableSpec
 from cableroute.scenario.model import FixtureSpec, Jitter, Layout, Scenario, point_polyline_distance
 from cableroute.scenario.validate import (
     POST_CLEARANCE,
+    check_types,
     design_warnings,
     initial_signs,
     validate_scenario,
@@ -490,7 +491,12 @@ def perturb(scenario: Scenario, seed: int, *, max_attempts: int = 50) -> Scenari
 
 def goal_is_feasible(scenario: Scenario) -> bool:
     """Whether the scenario's goal passes the planner's checks (the cable is long enough for the
-    taut goal route round the post surfaces; :func:`cableroute.core.planning.validate_goal`)."""
+    taut goal route round the post surfaces; :func:`cableroute.core.planning.validate_goal`).
+
+    Raises:
+        ScenarioError: ``scenario`` is not a :class:`Scenario`, or a field has the wrong type.
+    """
+    check_types(scenario)
     if not scenario.fixtures:
         return True
     try:

@@ -26,7 +26,7 @@ from cableroute.scenario.model import (
     Layout,
     Scenario,
 )
-from cableroute.scenario.validate import validate_scenario
+from cableroute.scenario.validate import check_types, validate_scenario
 
 _TOP_KEYS = (
     "format_version",
@@ -430,7 +430,11 @@ def scenario_to_dict(s: Scenario) -> dict[str, Any]:
     Every section is written in full so that a saved file keeps its meaning if defaults change.
     A cable equal to a preset is written as ``preset = "<name>"``; one derived from a preset
     as the preset plus the fields that differ; any other as a full custom cable.
+
+    Raises:
+        ScenarioError: ``s`` is not a :class:`Scenario`, or a field has the wrong type.
     """
+    check_types(s)
     cab = s.cable
     cable: dict[str, Any] = {}
     if cab.name in PRESETS:
