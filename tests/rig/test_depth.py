@@ -43,3 +43,20 @@ def test_raw_must_be_2d_unsigned(bad):
 def test_bad_scale():
     with pytest.raises(RigError, match="depth scale"):
         raw_to_metres(np.zeros((2, 2), np.uint16), scale=0.0)
+
+
+@pytest.mark.parametrize("scale", ["a", None, True, float("nan"), -1.0], ids=str)
+def test_bad_depth_scale_is_a_rig_error(scale):
+    """A text or None scale was numpy's "ufunc 'isfinite' not supported" TypeError."""
+    for call in (
+        lambda: raw_to_metres(np.zeros((2, 2), np.uint16), scale),
+        lambda: metres_to_raw(np.zeros((2, 2)), scale),
+    ):
+        with pytest.raises(RigError, match="depth scale must be a positive number"):
+            call()
+
+
+@pytest.mark.parametrize("depth", ["abc", [[1.0], [1.0, 2.0]]], ids=["text", "ragged"])
+def test_metres_to_raw_refuses_what_is_not_metres(depth):
+    with pytest.raises(RigError, match="depth must be an"):
+        metres_to_raw(depth)

@@ -259,3 +259,11 @@ def test_pyrealsense2_not_installed(monkeypatch):
     assert "\n" not in str(e.value)
     with pytest.raises(DeviceError, match="pyrealsense2 is not available"):
         RealSenseCamera()
+
+
+@pytest.mark.parametrize("coeffs", ["abcde", [float("nan")] * 5], ids=["text", "nan"])
+def test_unusable_distortion_coefficients_are_a_device_error(coeffs):
+    """Text coefficients were numpy's ValueError; NaN ones became the camera's distortion."""
+    intr = CameraIntrinsics.from_fovy(64, 48, 40.0)
+    with pytest.raises(DeviceError, match="distortion coefficients"):
+        opencv_distortion("brown_conrady", coeffs, intr)

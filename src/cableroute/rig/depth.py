@@ -19,6 +19,24 @@ MM = 0.001
 MAX_COUNT = np.iinfo(np.uint16).max
 
 
+def _array(value: object, name: str) -> NDArray:
+    try:
+        return np.asarray(value)
+    except (TypeError, ValueError):  # a ragged list
+        raise RigError(f"{name} must be an (H, W) array, got {type(value).__name__}") from None
+
+
+def _check_scale(scale: object) -> None:
+    if (
+        isinstance(scale, bool | np.bool_)
+        or not isinstance(scale, int | float | np.integer | np.floating)
+        or not (np.isfinite(scale) and scale > 0)
+    ):
+        raise RigError(
+            f"depth scale must be a positive number of metres per count, got {scale!r:.40}"
+        )
+
+
 def raw_to_metres(raw: NDArray[np.integer], scale: float = MM) -> NDArray[np.float32]:
     """Raw depth counts to metres.
 
@@ -32,13 +50,12 @@ def raw_to_metres(raw: NDArray[np.integer], scale: float = MM) -> NDArray[np.flo
     Raises:
         RigError: on a non-2-D or non-unsigned-integer array, or a bad scale.
     """
-    raw = np.asarray(raw)
+    raw = _array(raw, "raw depth")
     if raw.ndim != 2 or raw.dtype.kind != "u":
         raise RigError(
             f"raw depth must be an (H, W) unsigned integer image, got {raw.dtype} {raw.shape}"
         )
-    if not (np.isfinite(scale) and scale > 0):
-        raise RigError(f"depth scale must be a positive number of metres per count, got {scale}")
+    _check_scale(scale)
     out = raw.astype(np.float32) * np.float32(scale)
     out[raw == 0] = np.nan
     return out
@@ -55,11 +72,13 @@ def metres_to_raw(depth: NDArray[np.floating], scale: float = MM) -> NDArray[np.
         (H, W) uint16, 0 where there is no reading or the depth does not fit in 16 bits
         (beyond 65.535 m at 1 mm per count).
     """
-    d = np.asarray(depth, dtype=np.float64)
+    d = _array(depth, "depth")
+    if d.dtype.kind not in "biuf":
+        raise RigError(f"depth must be an (H, W) array of metres, got dtype {d.dtype}")
+    d = d.astype(np.float64, copy=False)
     if d.ndim != 2:
         raise RigError(f"depth must be an (H, W) array, got shape {d.shape}")
-    if not (np.isfinite(scale) and scale > 0):
-        raise RigError(f"depth scale must be a positive number of metres per count, got {scale}")
+    _check_scale(scale)
     with np.errstate(invalid="ignore"):
         counts = np.round(d / scale)
         ok = np.isfinite(counts) & (counts >= 1) & (counts <= MAX_COUNT)

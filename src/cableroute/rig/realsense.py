@@ -75,9 +75,16 @@ def opencv_distortion(
         DeviceError: a fisheye model (``ftheta``, ``kannala_brandt4``) or a fit worse than
             :data:`MAX_FIT_RESIDUAL_PX`.
     """
-    c = np.asarray(coeffs, dtype=np.float64).reshape(-1)
+    try:
+        c = np.asarray(coeffs, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        raise DeviceError(
+            f"expected 5 distortion coefficients from the device, got {coeffs!r:.60}"
+        ) from None
     if c.size != 5:
         raise DeviceError(f"expected 5 distortion coefficients from the device, got {c.size}")
+    if not np.all(np.isfinite(c)):
+        raise DeviceError(f"the device reports non-finite distortion coefficients {c.tolist()}")
     if model == "none" or not np.any(c):
         return NO_DISTORTION, 0.0
     if model == "brown_conrady":
