@@ -94,6 +94,21 @@ def test_a_gap_hidden_under_an_arm_is_bridged_further() -> None:
     assert node_errors(r.nodes, line).mean() < 0.01
 
 
+def test_a_short_strand_beyond_a_hidden_gap_is_not_left_out() -> None:
+    # 14 cm under an arm, then the last 13 cm of the cable: a gap the view explains costs the
+    # path search only its seen part, so the chain goes on to the loose end
+    line = s_curve(0.8, amplitude=8.0, start=(-0.4, 0.0, RADIUS))
+    s = polyline_lengths(line)
+    centre = line[int(np.searchsorted(s, 0.60)), :2]
+    pts = sample_tube(line, 2000, np.random.default_rng(7))
+    pts = pts[np.linalg.norm(pts[:, :2] - centre, axis=1) > 0.07]
+    view = BoxView(hide_at=tuple(centre), hide_radius=0.08)
+    r = initialize_chain(pts, line[0], expected_length=0.8, view=view)
+    assert r.ok and r.gaps_bridged >= 1, r.message
+    assert r.length == pytest.approx(0.8, abs=0.03)
+    assert np.linalg.norm(r.nodes[-1, :2] - line[-1, :2]) < 0.02
+
+
 def test_a_fixed_end_hidden_under_an_arm_starts_the_chain() -> None:
     line = s_curve(0.8, amplitude=8.0, start=(-0.4, 0.0, RADIUS))
     pts = sample_tube(line, 2000, np.random.default_rng(6))
@@ -123,3 +138,53 @@ def test_camera_view_bounds_and_occlusion() -> None:
     np.testing.assert_array_equal(view.hidden(table), [True, False, False, False])
     assert segment_hidden(view, np.array([-0.05, 0, 0.0]), np.array([0.05, 0, 0.0])) > 0.9
     assert segment_hidden(view, np.array([0.2, 0, 0.0]), np.array([0.3, 0, 0.0])) == 0.0
+
+
+def _round_a_post(post_xy: tuple[float, float], wrap: float) -> np.ndarray:
+    """A cable on the table that runs along +x, turns round the far side of a post (a
+    half circle of radius ``wrap`` about ``post_xy``) and comes back along -x."""
+    px, py = post_xy
+    out = np.stack([np.linspace(px - 0.30, px, 60), np.full(60, py - wrap)], axis=1)
+    a = np.linspace(-np.pi / 2, np.pi / 2, 30)[1:-1]
+    arc = np.stack([px + wrap * np.cos(a), py + wrap * np.sin(a)], axis=1)
+    back = np.stack([np.linspace(px, px - 0.20, 40), np.full(40, py + wrap)], axis=1)
+    xy = np.concatenate([out, arc, back])
+    return np.column_stack([xy, np.full(len(xy), RADIUS)])
+
+
+def test_a_gap_where_the_cable_turns_round_a_post_is_bridged_with_the_post_known() -> None:
+    from cableroute.perception.view import PostsView
+
+    post = np.array([[0.0, 0.0, 0.01, 0.05]])  # x, y, radius, height
+    band = 2 * RADIUS + 0.006
+    line = _round_a_post((0.0, 0.0), 0.01 + RADIUS)
+    pts = sample_tube(line, 2500, np.random.default_rng(5))
+    # the camera cannot tell the cable from the post where it touches it: no points there
+    pts = pts[np.linalg.norm(pts[:, :2], axis=1) >= 0.01 + band]
+    length = float(polyline_lengths(line)[-1])
+    plain = initialize_chain(pts, line[0], expected_length=length, view=BoxView())
+    assert not plain.ok or plain.length < 0.6 * length  # the turn is too sharp for a bridge
+    view = PostsView(BoxView(), post, band)
+    r = initialize_chain(pts, line[0], expected_length=length, view=view)
+    assert r.ok, r.message
+    # the bridge is the chord across the hidden turn, shorter than the turn itself
+    assert 0.8 * length < r.length < length
+    ends = r.nodes[[0, -1], :2]
+    assert np.linalg.norm(ends - line[[0, -1], :2], axis=1).max() < 0.02
+
+
+def test_posts_view_hides_a_band_beside_each_post_below_its_top() -> None:
+    from cableroute.perception.view import PostsView
+
+    view = PostsView(BoxView(x_max=0.5), np.array([[0.0, 0.0, 0.01, 0.05]]), 0.01)
+    pts = np.array(
+        [
+            [0.015, 0.0, 0.006],  # beside the post, within the band
+            [0.025, 0.0, 0.006],  # beyond the band
+            [0.0, 0.015, 0.06],  # above the post's top (a cable resting on it is seen)
+            [0.2, 0.0, 0.006],  # far from it
+        ]
+    )
+    assert view.hidden(pts).tolist() == [True, False, False, False]
+    assert view.contains(np.array([[0.6, 0.0, 0.0]])).tolist() == [False]
+    assert PostsView(BoxView(), np.zeros((0, 4)), 0.01).hidden(pts).tolist() == [False] * 4

@@ -22,6 +22,7 @@ from numpy.typing import NDArray
 from cableroute.core.errors import PerceptionError
 from cableroute.core.interfaces import MaskPredictor
 from cableroute.perception.pointcloud import (
+    POST_MARGIN,
     check_posts,
     depth_to_points,
     post_points_filter,
@@ -29,7 +30,7 @@ from cableroute.perception.pointcloud import (
     voxel_downsample,
 )
 from cableroute.perception.tracker import CableTracker
-from cableroute.perception.view import CameraView
+from cableroute.perception.view import CameraView, PostsView, View
 
 MIN_MASK_PIXELS = 30
 """Fewer cable pixels than this: nothing to estimate from (low-confidence result)."""
@@ -190,7 +191,10 @@ class CableStateEstimator:
         that keeps the tracker's previous state; malformed inputs raise ``PerceptionError``.
         """
         pts, pixels = self.points_from_frame(frame)
-        view = CameraView(frame)
+        view: View = CameraView(frame)
+        if self.posts is not None and len(self.posts):
+            # the band a cable touching a post covers, plus the post filter's margin
+            view = PostsView(view, self.posts, 2.0 * self.cable_radius + POST_MARGIN)
         result = self.tracker.update(pts, anchors=anchors, view=view)
         nodes = result.nodes
         signs = None

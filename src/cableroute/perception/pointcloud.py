@@ -271,12 +271,17 @@ def check_posts(posts: NDArray[np.floating]) -> NDArray[np.float64]:
     return arr
 
 
+POST_MARGIN = 0.006
+"""m beyond a post's surface that still counts as the post in the cable's points (the depth's
+mixed pixels at its silhouette, calibration error)."""
+
+
 def post_points_filter(
     points: NDArray[np.floating],
     posts: NDArray[np.floating],
     cable_radius: float,
     *,
-    margin: float = 0.006,
+    margin: float = POST_MARGIN,
 ) -> NDArray[np.float64]:
     """Drop the points that lie on a known post's body rather than on the cable.
 

@@ -187,41 +187,46 @@ def _bridge_components(
     max_bridge_angle: float,
     view: View | None = None,
     max_hidden_gap: float = 0.0,
-) -> tuple[NDArray[np.intp], int]:
+) -> tuple[NDArray[np.intp], NDArray[np.float64]]:
     """Bridge occlusion gaps: join components by their shortest end-to-end links (<= max_gap,
     or <= max_hidden_gap where ``view`` shows something in front of the whole link) that leave
     each end within ``max_bridge_angle`` of its outward direction (in the table plane), as an
     MST over components (so bridging never adds a loop and never links the middle of a
-    strand)."""
+    strand).
+
+    Returns:
+        The edges with the bridges appended last, and each bridge's cost length for the path
+        search: its length, times the fraction of it the view sees for a hidden one (a gap
+        the view explains is not missing cable).
+    """
     n = centres.shape[0]
+    none = np.zeros(0)
     lengths = np.linalg.norm(centres[edges[:, 0]] - centres[edges[:, 1]], axis=1)
     graph = coo_matrix((np.maximum(lengths, 1e-9), (edges[:, 0], edges[:, 1])), shape=(n, n))
     n_comp, comp = connected_components(graph, directed=False)
     if n_comp <= 1 or max_gap <= 0:
-        return edges, 0
+        return edges, none
     is_end, outward = _strand_ends(
         centres, minimum_spanning_tree(graph).tocsr(), comp, end_radius, 4.0 * end_radius
     )
     ends = np.flatnonzero(is_end)
     if len(ends) < 2:
-        return edges, 0
+        return edges, none
     reach = max(max_gap, max_hidden_gap) if view is not None else max_gap
     cand = cKDTree(centres[ends]).query_pairs(reach, output_type="ndarray").reshape(-1, 2)
     cand = ends[cand]
     cand = cand[comp[cand[:, 0]] != comp[cand[:, 1]]]
     if len(cand) == 0:
-        return edges, 0
+        return edges, none
     vec = centres[cand[:, 1]] - centres[cand[:, 0]]
     dist = np.linalg.norm(vec, axis=1)
     flat = vec[:, :2]
     flat_dist = np.linalg.norm(flat, axis=1)
     # a gap the view shows hidden (behind an arm) may be longer and bend out of line
-    hidden = np.zeros(len(cand), dtype=bool)
+    frac = np.zeros(len(cand))
     if view is not None:
-        hidden = np.array(
-            [segment_hidden(view, centres[a], centres[b]) >= HIDDEN_FRACTION for a, b in cand],
-            dtype=bool,
-        )
+        frac = np.array([segment_hidden(view, centres[a], centres[b]) for a, b in cand])
+    hidden = frac >= HIDDEN_FRACTION
     unit = flat / np.maximum(flat_dist, 1e-12)[:, None]
     cos_max = np.cos(max_bridge_angle)
     # a zero outward direction (isolated cluster) accepts any bridge
@@ -232,9 +237,10 @@ def _bridge_components(
         outward[cand[:, 1]], axis=1
     )
     ok = hidden | ((dist <= max_gap) & ok_a & ok_b)
+    cost = np.where(hidden, dist * (1.0 - frac), dist)[ok]
     cand, dist = cand[ok], dist[ok]
     if len(cand) == 0:
-        return edges, 0
+        return edges, none
     # shortest candidate per pair of components
     ca, cb = np.sort(np.stack([comp[cand[:, 0]], comp[cand[:, 1]]], axis=1), axis=1).T
     key = ca.astype(np.int64) * n_comp + cb
@@ -244,7 +250,7 @@ def _bridge_components(
     best = order[first]
     chosen = _union_find_mst(n_comp, np.stack([ca[best], cb[best]], axis=1), dist[best])
     bridges = cand[best[chosen]]
-    return np.concatenate([edges, bridges], axis=0), len(bridges)
+    return np.concatenate([edges, bridges], axis=0), cost[best[chosen]]
 
 
 def _add_crossing_jumps(
@@ -560,7 +566,7 @@ def initialize_chain(
     # 2. neighbourhood graph and gap bridges
     tree = cKDTree(centres)
     edges = tree.query_pairs(radius, output_type="ndarray").reshape(-1, 2)
-    edges, n_bridges = _bridge_components(
+    edges, bridge_cost = _bridge_components(
         centres,
         edges,
         max_gap,
@@ -569,13 +575,16 @@ def initialize_chain(
         view if dim == 3 else None,
         max_hidden_gap,
     )
+    lengths = np.linalg.norm(centres[edges[:, 0]] - centres[edges[:, 1]], axis=1)
     if hidden_start:
         assert view is not None
         link = _hidden_link(centres, n_fine - 1, view, max_hidden_gap)
         if link is not None:
             edges = np.vstack([edges, [[n_fine - 1, link]]])
-            n_bridges += 1
-    lengths = np.linalg.norm(centres[edges[:, 0]] - centres[edges[:, 1]], axis=1)
+            link_length = float(np.linalg.norm(centres[n_fine - 1] - centres[link]))
+            lengths = np.append(lengths, link_length)
+            bridge_cost = np.append(bridge_cost, link_length)
+    n_bridges = len(bridge_cost)
     graph = coo_matrix(
         (np.maximum(lengths, 1e-9), (edges[:, 0], edges[:, 1])), shape=(n_fine, n_fine)
     ).tocsr()
@@ -625,9 +634,10 @@ def initialize_chain(
         adjacency[a].append(b)
         adjacency[b].append(a)
     gaps: dict[tuple[int, int], float] = {}
+    first_bridge = len(edges) - n_bridges
     for k in np.flatnonzero(is_bridge & reach[edges[:, 0]]):
         a, b = sorted((int(ce[k, 0]), int(ce[k, 1])))
-        gaps[(a, b)] = max(gaps.get((a, b), 0.0), float(lengths[k]))
+        gaps[(a, b)] = max(gaps.get((a, b), 0.0), float(bridge_cost[k - first_bridge]))
 
     # 4. path search on the coarse graph; gain = cable length each coarse node stands for
     per_metre = float(np.median(mass)) / voxel

@@ -238,22 +238,24 @@ class CableTracker:
             return self._stale(f"too few points ({len(pts)} < {self.min_points}); state kept")
 
         if self._nodes is None or self._lost:
-            res = self._try_reeb(pts, "initialised", view)
+            res, reeb_why = self._try_reeb(pts, "initialised", view)
             if res is not None:
                 return res
             if self._nodes is not None:  # lost before: CPD from the last good chain
                 res, _ = self._try_cpd(pts, anchors, view)
                 if res is not None:
                     return res
-            return self._mark_lost("Reeb-graph initialisation failed")
+            return self._mark_lost(f"Reeb-graph initialisation failed ({reeb_why})")
 
         res, why = self._try_cpd(pts, anchors, view)
         if res is not None:
             return res
-        res = self._try_reeb(pts, f"re-initialised ({why})", view)
+        res, reeb_why = self._try_reeb(pts, f"re-initialised ({why})", view)
         if res is not None:
             return res
-        return self._mark_lost(f"CPD check failed ({why}) and Reeb-graph initialisation failed")
+        return self._mark_lost(
+            f"CPD check failed ({why}) and Reeb-graph initialisation failed ({reeb_why})"
+        )
 
     # --------------------------------------------------------------- helpers
     def _stale(self, message: str) -> TrackResult:
@@ -274,7 +276,8 @@ class CableTracker:
 
     def _try_reeb(
         self, pts: NDArray[np.float64], what: str, view: View | None
-    ) -> TrackResult | None:
+    ) -> tuple[TrackResult | None, str]:
+        """The chain initialised from the Reeb graph, or (None, why it was not accepted)."""
         opts = {"expected_length": self.cable_length, **self.reeb}
         r = initialize_chain(pts, self.fixed_end, n_nodes=self.n_nodes, view=view, **opts)
         nodes, message = r.nodes, r.message
@@ -286,12 +289,12 @@ class CableTracker:
                 f"{self.cable_length:.3f} m cable beyond the image border"
             )
         elif not r.ok:
-            return None
+            return None, r.message
         q = self._quality(pts, nodes, previous=None)
         if not q.ok:
-            return None
+            return None, q.reason
         self._accept(nodes, None)
-        return TrackResult(
+        result = TrackResult(
             nodes.copy(),
             q.confidence,
             True,
@@ -303,6 +306,7 @@ class CableTracker:
             0,
             *self._view_stats(nodes, view),
         )
+        return result, ""
 
     def _complete_beyond_view(
         self, nodes: NDArray[np.float64], view: View | None

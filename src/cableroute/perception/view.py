@@ -73,6 +73,45 @@ class CameraView:
         return inside & in_front
 
 
+@dataclass(frozen=True, eq=False)
+class PostsView:
+    """A :class:`View` in which a band round each known post counts as hidden as well.
+
+    Where the cable touches a post the camera cannot tell the two apart (a post of the cable's
+    colour, the cable against its foot on the far side), and the estimator drops the mask points
+    on a post's body (:func:`~cableroute.perception.pointcloud.post_points_filter`). A gap in the
+    cable's points beside a post is then unseen cable, like a gap under an arm: the Reeb graph
+    may bridge it even where the cable bends round the post by more than an open gap's bridge
+    allows.
+
+    Attributes:
+        base: the camera's view (its image bounds and depth).
+        posts: (K, 4) known posts as ``x, y, radius, height``, table frame, m.
+        band: m beyond a post's surface, below its top, that counts as hidden (the estimator
+            uses the width of a cable touching the post plus the post filter's margin).
+    """
+
+    base: View
+    posts: NDArray[np.float64]
+    band: float
+
+    def contains(self, points: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """(M,) which points project inside the image (the base view's test)."""
+        return self.base.contains(points)
+
+    def hidden(self, points: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """(M,) the base view's hidden points, and the points in view within ``band`` of a
+        post's surface and below its top."""
+        pts = np.asarray(points, dtype=np.float64)
+        hidden = np.asarray(self.base.hidden(pts), dtype=bool)
+        posts = np.asarray(self.posts, dtype=np.float64).reshape(-1, 4)
+        if len(posts) == 0 or len(pts) == 0:
+            return hidden
+        dist = np.linalg.norm(pts[:, None, :2] - posts[None, :, :2], axis=2)  # (M, K)
+        beside = (dist < posts[:, 2] + self.band) & (pts[:, 2:3] < posts[:, 3])
+        return hidden | (np.any(beside, axis=1) & np.asarray(self.base.contains(pts), dtype=bool))
+
+
 def segment_hidden(
     view: View, a: NDArray[np.float64], b: NDArray[np.float64], *, step: float = 0.005
 ) -> float:
