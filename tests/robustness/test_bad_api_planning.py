@@ -127,9 +127,9 @@ def test_fixture_points_that_are_not_a_sequence_refused(points):
 GEOMETRY = [
     ("tangents-one-point", lambda g: g.tangents([[0.0, 0.0, 0.0]]), r"tangents needs an \(M>=2"),
     ("tangents-none", lambda g: g.tangents(None), r"tangents needs an \(M>=2"),
-    ("tangents-text", lambda g: g.tangents("abc"), "tangents needs an .M, D. array of numbers"),
+    ("tangents-text", lambda g: g.tangents("abc"), "tangents: points must be an array of numbers"),
     ("lengths-1d", lambda g: g.polyline_lengths([1.0, 2.0]), r"polyline_lengths needs an \(M, D"),
-    ("resample-text", lambda g: g.resample_polyline("ab", 3), "resample_polyline needs an"),
+    ("resample-text", lambda g: g.resample_polyline("ab", 3), "resample_polyline: points must be"),
     ("wrap-text", lambda g: g.wrap_angle("a"), "angle must be a number of radians"),
     ("wrap-none", lambda g: g.wrap_angle(None), "angle must be a number of radians"),
     ("rotation-text", lambda g: g.rotation_z("a"), "yaw must be a number of radians"),

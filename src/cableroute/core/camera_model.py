@@ -26,6 +26,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from cableroute.core.errors import PerceptionError
+from cableroute.core.geometry import float_array
 
 NO_DISTORTION: tuple[float, float, float, float, float] = (0.0, 0.0, 0.0, 0.0, 0.0)
 
@@ -237,12 +238,7 @@ class CameraPose:
     @classmethod
     def from_opengl(cls, T_table_glcamera: ArrayLike) -> CameraPose:
         """Pose from an OpenGL/MuJoCo camera frame (looks along -z, y up the image)."""
-        try:
-            T = np.array(T_table_glcamera, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise PerceptionError(
-                f"T_table_glcamera must be a (4, 4) array, got {T_table_glcamera!r:.60}"
-            ) from None
+        T = float_array(T_table_glcamera, "T_table_glcamera", PerceptionError).copy()
         if T.shape != (4, 4):
             raise PerceptionError(f"T_table_glcamera must be (4, 4), got {T.shape}")
         return cls(T @ np.diag([1.0, -1.0, -1.0, 1.0]))

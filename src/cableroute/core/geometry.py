@@ -58,18 +58,28 @@ def resample_polyline(points: NDArray[np.floating], n: int) -> NDArray[np.float6
     return out
 
 
+def float_array(
+    value: object, name: str, error: type[Exception] = ValueError
+) -> NDArray[np.float64]:
+    """``value`` as a float64 array (no copy where it is one already).
+
+    Raises:
+        ``error``: one line naming ``name``, for text, ragged lists, None and other values
+            numpy cannot read as numbers.
+    """
+    try:
+        return np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise error(f"{name} must be an array of numbers, got {value!r:.60}") from None
+
+
 def _polyline(points: object, who: str, min_points: int) -> NDArray[np.float64]:
     """``points`` as an (M >= min_points, D) float64 array.
 
     Raises:
         ValueError: one line naming ``who`` and what it got.
     """
-    try:
-        pts = np.asarray(points, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(
-            f"{who} needs an (M, D) array of numbers for points, got {type(points).__name__}"
-        ) from None
+    pts = float_array(points, f"{who}: points")
     if pts.ndim != 2 or pts.shape[0] < min_points:
         m = f"M>={min_points}" if min_points else "M"
         raise ValueError(f"{who} needs an ({m}, D) array for points, got shape {pts.shape}")

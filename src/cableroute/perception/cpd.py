@@ -44,7 +44,7 @@ import numpy as np
 from numpy.typing import ArrayLike, DTypeLike, NDArray
 
 from cableroute.core.errors import PerceptionError
-from cableroute.core.geometry import is_whole_number, resample_polyline
+from cableroute.core.geometry import float_array, is_whole_number, resample_polyline
 
 SIGMA2_MIN = 1e-8
 """Lower bound on sigma2, m^2 (0.1 mm), against a degenerate mixture."""
@@ -325,12 +325,7 @@ def equalize_spacing(nodes: NDArray[np.floating], n: int | None = None) -> NDArr
     Returns:
         (n, D) nodes equally spaced in arc length; first and last nodes are kept.
     """
-    try:
-        x = np.asarray(nodes, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise PerceptionError(
-            f"nodes must be an (N, D) array of numbers, got {nodes!r:.60}"
-        ) from None
+    x = float_array(nodes, "nodes", PerceptionError)
     if x.ndim != 2 or len(x) < 2:
         raise PerceptionError(f"equalize_spacing needs (N >= 2, D) nodes, got shape {x.shape}")
     if not np.all(np.isfinite(x)):

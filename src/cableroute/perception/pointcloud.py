@@ -15,6 +15,7 @@ from numpy.typing import NDArray
 
 from cableroute.core.camera_model import CameraIntrinsics, CameraPose
 from cableroute.core.errors import PerceptionError
+from cableroute.core.geometry import float_array
 
 
 def depth_to_points(
@@ -93,8 +94,8 @@ def pixel_rays(
     Returns:
         (M,) normalised coordinates in the camera frame (multiply by the z-depth for metres).
     """
-    u = _as_float_array(u, "u").reshape(-1)
-    v = _as_float_array(v, "v").reshape(-1)
+    u = float_array(u, "u", PerceptionError).reshape(-1)
+    v = float_array(v, "v", PerceptionError).reshape(-1)
     _check_intrinsics(intrinsics)
     if not intrinsics.has_distortion or u.size == 0:
         return (u - intrinsics.cx) / intrinsics.fx, (v - intrinsics.cy) / intrinsics.fy
@@ -147,15 +148,8 @@ def _check_intrinsics(intrinsics: object) -> None:
         )
 
 
-def _as_float_array(value: object, name: str) -> NDArray[np.float64]:
-    try:
-        return np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise PerceptionError(f"{name} must be an array of numbers, got {value!r:.60}") from None
-
-
 def _check_points(points: NDArray[np.floating], name: str = "points") -> NDArray[np.float64]:
-    pts = _as_float_array(points, name)
+    pts = float_array(points, name, PerceptionError)
     if pts.ndim != 2 or pts.shape[1] not in (2, 3):
         raise PerceptionError(f"{name} must be an (M, 2|3) array, got shape {pts.shape}")
     return pts
@@ -261,7 +255,7 @@ def check_posts(posts: NDArray[np.floating]) -> NDArray[np.float64]:
     Raises:
         PerceptionError: another shape, or a non-finite value.
     """
-    arr = _as_float_array(posts, "posts")
+    arr = float_array(posts, "posts", PerceptionError)
     if arr.size == 0:
         return arr.reshape(0, 4)
     if arr.ndim != 2 or arr.shape[1] != 4 or not np.all(np.isfinite(arr)):
@@ -330,8 +324,8 @@ def distances_to_chain(
     Returns:
         (M,) Euclidean distance of each point to the nearest segment of the chain, m.
     """
-    p = _as_float_array(points, "points")
-    x = _as_float_array(nodes, "nodes")
+    p = float_array(points, "points", PerceptionError)
+    x = float_array(nodes, "nodes", PerceptionError)
     if p.ndim != 2 or x.ndim != 2 or p.shape[1] != x.shape[1]:
         raise PerceptionError(f"need (M, D) points and (N, D) nodes, got {p.shape} and {x.shape}")
     if x.shape[0] == 0:
