@@ -257,10 +257,7 @@ class CameraPose:
 def _points3(points: ArrayLike) -> NDArray[np.float64]:
     """``points`` as float64 whose last axis holds x, y, z (a PerceptionError otherwise: an
     (M, 2) array must not be silently re-read as M * 2 / 3 points)."""
-    try:
-        pts = np.asarray(points, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise PerceptionError(f"points must be an (M, 3) array, got {points!r:.60}") from None
+    pts = float_array(points, "points", PerceptionError)
     if pts.size == 0:
         return pts.reshape(0, 3)
     if pts.ndim == 0 or pts.shape[-1] != 3:

@@ -20,6 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from cableroute.core.errors import PerceptionError
+from cableroute.core.geometry import float_array
 from cableroute.core.interfaces import MaskPredictor
 from cableroute.perception.pointcloud import (
     POST_MARGIN,
@@ -88,10 +89,7 @@ class Estimate:
 
 def _check_fixtures(fixtures: object) -> NDArray[np.float64]:
     """(K, 2) fixture points (a flat (2,) pair is one point); never re-read (K, 3) as (3K/2, 2)."""
-    try:
-        arr = np.asarray(fixtures, dtype=float)
-    except (TypeError, ValueError):
-        raise PerceptionError(f"fixtures must be a (K, 2) array, got {fixtures!r:.60}") from None
+    arr = float_array(fixtures, "fixtures", PerceptionError)
     if arr.size == 0:
         return arr.reshape(0, 2)
     if arr.shape == (2,):

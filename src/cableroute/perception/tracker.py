@@ -32,7 +32,12 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from cableroute.core.errors import PerceptionError
-from cableroute.core.geometry import is_whole_number, polyline_lengths, resample_polyline
+from cableroute.core.geometry import (
+    float_array,
+    is_whole_number,
+    polyline_lengths,
+    resample_polyline,
+)
 from cableroute.perception.cpd import cpd_register, warm_sigma2
 from cableroute.perception.pointcloud import chain_distances
 from cableroute.perception.reeb import initialize_chain
@@ -224,10 +229,7 @@ class CableTracker:
             PerceptionError: if ``points`` is not an (M, 3) array, or an anchor is not a node
                 index with a finite (3,) position.
         """
-        try:
-            pts = np.asarray(points, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise PerceptionError(f"points must be an (M, 3) array, got {points!r:.60}") from None
+        pts = float_array(points, "points", PerceptionError)
         if pts.ndim != 2 or pts.shape[1] != 3:
             raise PerceptionError(f"points must be an (M, 3) array, got shape {pts.shape}")
         _check_anchors(anchors)

@@ -103,13 +103,15 @@ class PostsView:
         """(M,) the base view's hidden points, and the points in view within ``band`` of a
         post's surface and below its top."""
         pts = np.asarray(points, dtype=np.float64)
-        hidden = np.asarray(self.base.hidden(pts), dtype=bool)
+        hidden = np.array(self.base.hidden(pts), dtype=bool)  # a copy: marked in place below
         posts = np.asarray(self.posts, dtype=np.float64).reshape(-1, 4)
         if len(posts) == 0 or len(pts) == 0:
             return hidden
         dist = np.linalg.norm(pts[:, None, :2] - posts[None, :, :2], axis=2)  # (M, K)
-        beside = (dist < posts[:, 2] + self.band) & (pts[:, 2:3] < posts[:, 3])
-        return hidden | (np.any(beside, axis=1) & np.asarray(self.base.contains(pts), dtype=bool))
+        beside = np.any((dist < posts[:, 2] + self.band) & (pts[:, 2:3] < posts[:, 3]), axis=1)
+        if beside.any():  # the image test only for the points beside a post
+            hidden[beside] |= np.asarray(self.base.contains(pts[beside]), dtype=bool)
+        return hidden
 
 
 def segment_hidden(
