@@ -227,6 +227,12 @@ def test_bad_nodes_raise_perception_error(nodes: object, match: str) -> None:
 
 
 def test_bad_fixtures_and_radius_raise_value_error() -> None:
+    """A GeometryError: the CLI prints it as one line, and it is still a ValueError."""
+    from cableroute.core.errors import CableRouteError
+
+    with pytest.raises(CableRouteError, match="shape") as e:
+        spatial_state(straight(), np.zeros((3, 3)))
+    assert isinstance(e.value, ValueError)
     with pytest.raises(ValueError, match="shape"):
         spatial_state(straight(), np.zeros((3, 3)))
     with pytest.raises(ValueError, match="\\[\\[x, y\\]\\]"):

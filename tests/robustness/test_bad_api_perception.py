@@ -116,6 +116,8 @@ CHAINS = [
     ("equalize-nan", lambda: equalize_spacing(np.full((5, 3), NAN)), "NaN or inf"),
     ("reeb-n-fraction", lambda: initialize_chain(LINE, FIXED_END, n_nodes=2.5), "n_nodes"),
     ("tracker-n-fraction", lambda: CableTracker(FIXED_END, 0.6, n_nodes=3.5), "n_nodes"),
+    ("reeb-n-huge", lambda: initialize_chain(LINE, FIXED_END, n_nodes=10**9), r"2\.\.10000"),
+    ("tracker-n-huge", lambda: CableTracker(FIXED_END, 0.6, n_nodes=10**9), r"3\.\.10000"),
     ("tracker-length-text", lambda: CableTracker(FIXED_END, "0.6"), "cable_length"),
     (
         "tracker-anchor-nan",
@@ -338,6 +340,56 @@ def test_hsv_thresholds_refuse_text_bounds():
 
     refused(lambda: HSVThresholds(((0, 8),), "a", 1), "sat_min must be a whole number")
     refused(lambda: HSVThresholds((("a", 8),), 1, 1), "hue_ranges must be")
+
+
+def test_hsv_thresholds_from_a_file_refuse_fractions():
+    """3.5 was truncated to 3 without a word; 3.0 (TOML writes floats) is still read."""
+    from cableroute.perception.color_filter import HSVThresholds
+
+    d = {"hue_ranges": [[0, 8]], "sat_min": 120, "val_min": 50}
+    refused(lambda: HSVThresholds.from_dict({**d, "sat_min": 3.5}), "not a whole number")
+    refused(lambda: HSVThresholds.from_dict({**d, "val_min": True}), "not a number")
+    refused(lambda: HSVThresholds.from_dict({**d, "hue_ranges": [[0, NAN]]}), "whole number")
+    assert HSVThresholds.from_dict({**d, "sat_min": 120.0}).sat_min == 120
+
+
+@pytest.mark.parametrize(
+    "mask",
+    [
+        np.full((4, 4), NAN),
+        np.full((4, 4), 255, np.uint8),
+        np.full((4, 4), 0.5),
+        np.zeros((4, 4, 1)),
+    ],
+    ids=["nan", "0-255", "half", "3-d"],
+)
+def test_write_mask_refuses_what_is_not_0_or_1(mask, tmp_path):
+    """NaN (and 0.5) were written as cable, 255 happened to work."""
+    from cableroute.perception.image_io import write_mask
+    from cableroute.training.segmentation.data import write_mask as write_dataset_mask
+
+    for write in (write_mask, write_dataset_mask):
+        with pytest.raises(PerceptionError):
+            write(tmp_path / "m.png", mask)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_write_mask_reads_0_1_numbers_and_bools(tmp_path):
+    from cableroute.perception.image_io import read_mask, write_mask
+
+    m = np.eye(5, dtype=bool)
+    for value in (m, m.astype(np.uint8), m.astype(np.float32)):
+        np.testing.assert_array_equal(read_mask(write_mask(tmp_path / "m.png", value)), m)
+
+
+def test_refine_edges_names_a_bad_frame():
+    """A float frame reached OpenCV's guided filter; text logits were a numpy ValueError."""
+    from cableroute.perception.edge_refine import refine_edges, refined_mask
+
+    z = np.zeros(FRAME.shape[:2], np.float32)
+    refused(lambda: refine_edges(FRAME / 255.0, z), "rgb must be an .H, W, 3. uint8")
+    refused(lambda: refined_mask(None, z), "rgb must be an .H, W, 3. uint8")
+    refused(lambda: refine_edges(FRAME, [["a"]]), "logits must be")
 
 
 def test_as_rgb_refuses_a_float_image_outside_0_1():

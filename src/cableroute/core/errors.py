@@ -7,6 +7,11 @@ class CableRouteError(Exception):
     """Base class of every error the project raises on purpose."""
 
 
+class GeometryError(CableRouteError, ValueError):
+    """A geometry or spatial-state helper was given unusable numbers (a ``ValueError`` too, so
+    code written against the helpers' older behaviour still catches it)."""
+
+
 class ScenarioError(CableRouteError):
     """A scenario file or scenario object is malformed; the message names the file and key."""
 

@@ -7,6 +7,8 @@ import operator
 import numpy as np
 from numpy.typing import NDArray
 
+from cableroute.core.errors import GeometryError
+
 
 def polyline_lengths(points: NDArray[np.floating]) -> NDArray[np.float64]:
     """Cumulative arc length of a polyline.
@@ -47,7 +49,7 @@ def resample_polyline(points: NDArray[np.floating], n: int) -> NDArray[np.float6
     """
     pts = _polyline(points, "resample_polyline", 2)
     if not is_whole_number(n) or n < 2:
-        raise ValueError(f"resample_polyline needs a whole number n >= 2, got {n!r:.20}")
+        raise GeometryError(f"resample_polyline needs a whole number n >= 2, got {n!r:.20}")
     s = polyline_lengths(pts)
     if s[-1] <= 0.0:
         return np.repeat(pts[:1], n, axis=0)
@@ -82,18 +84,18 @@ def _polyline(points: object, who: str, min_points: int) -> NDArray[np.float64]:
     pts = float_array(points, f"{who}: points")
     if pts.ndim != 2 or pts.shape[0] < min_points:
         m = f"M>={min_points}" if min_points else "M"
-        raise ValueError(f"{who} needs an ({m}, D) array for points, got shape {pts.shape}")
+        raise GeometryError(f"{who} needs an ({m}, D) array for points, got shape {pts.shape}")
     return pts
 
 
 def _angle(value: object, name: str) -> None:
     """Refuse an angle that is not a number (text, None)."""
     if isinstance(value, str | bytes) or value is None:
-        raise ValueError(f"{name} must be a number of radians, got {value!r:.40}")
+        raise GeometryError(f"{name} must be a number of radians, got {value!r:.40}")
     try:
         float(value)  # type: ignore[arg-type]
     except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number of radians, got {value!r:.40}") from None
+        raise GeometryError(f"{name} must be a number of radians, got {value!r:.40}") from None
 
 
 def tangents(points: NDArray[np.floating]) -> NDArray[np.float64]:

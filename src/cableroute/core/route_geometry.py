@@ -31,6 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from cableroute.core.errors import GeometryError
 from cableroute.core.spatial import project_onto_cable
 
 ARC_STEP = math.radians(5.0)
@@ -308,14 +309,14 @@ def taut_route(
     sd = np.asarray(sides).reshape(-1)
     k = cen.shape[0]
     if k == 0 or rad.shape != (k,) or sd.shape != (k,):
-        raise ValueError(
+        raise GeometryError(
             f"taut_route needs K >= 1 centres with K radii and K sides, got {cen.shape}, "
             f"{rad.shape}, {sd.shape}"
         )
     if np.any(rad < 0) or not np.all(np.isfinite(cen)) or not np.all(np.isfinite(p0)):
-        raise ValueError("taut_route: radii must be >= 0 and points finite")
+        raise GeometryError("taut_route: radii must be >= 0 and points finite")
     if not np.all(np.isin(sd, (1, -1))):
-        raise ValueError(f"taut_route: sides must be +1 or -1, got {sd.tolist()}")
+        raise GeometryError(f"taut_route: sides must be +1 or -1, got {sd.tolist()}")
     sd = sd.astype(np.int8)
 
     level: dict[int, int] = {}

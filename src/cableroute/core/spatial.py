@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from cableroute.core.errors import PerceptionError
+from cableroute.core.errors import GeometryError, PerceptionError
 from cableroute.core.types import SIGN_WORDS
 
 ON_CABLE_MARGIN = 1e-3
@@ -100,7 +100,7 @@ class SpatialState:
         """
         g = goal.signs if isinstance(goal, SpatialState) else np.asarray(goal)
         if g.shape != self.signs.shape:
-            raise ValueError(f"goal has shape {g.shape}, state has {self.signs.shape}")
+            raise GeometryError(f"goal has shape {g.shape}, state has {self.signs.shape}")
         return np.flatnonzero(self.signs != g)
 
 
@@ -152,11 +152,11 @@ def _check_points(points: ArrayLike, what: str = "fixtures") -> NDArray[np.float
     if arr.size == 0:
         return np.zeros((0, 2))
     if arr.ndim == 1 and arr.shape[0] == 2:
-        raise ValueError(f"{what} must have shape (K, 2); for one point pass [[x, y]]")
+        raise GeometryError(f"{what} must have shape (K, 2); for one point pass [[x, y]]")
     if arr.ndim != 2 or arr.shape[1] != 2:
-        raise ValueError(f"{what} must have shape (K, 2), got {arr.shape}")
+        raise GeometryError(f"{what} must have shape (K, 2), got {arr.shape}")
     if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{what} contain NaN or inf")
+        raise GeometryError(f"{what} contain NaN or inf")
     return arr
 
 
@@ -271,7 +271,7 @@ def spatial_state(
     xy = _check_nodes(nodes)
     pts = _check_points(fixtures)
     if not np.isfinite(cable_radius) or cable_radius < 0.0:
-        raise ValueError(f"cable_radius must be a finite value >= 0, got {cable_radius}")
+        raise GeometryError(f"cable_radius must be a finite value >= 0, got {cable_radius}")
     n, k = xy.shape[0], pts.shape[0]
 
     d_nodes = np.linalg.norm(xy[None, :, :] - pts[:, None, :], axis=2)  # (K, N)
@@ -323,7 +323,7 @@ def sign_word(sign: int) -> str:
         return "left"
     if sign == -1:
         return "right"
-    raise ValueError(f"a sign must be +1 or -1, got {sign!r}")
+    raise GeometryError(f"a sign must be +1 or -1, got {sign!r}")
 
 
 def signs_from_words(words: Iterable[str | int]) -> NDArray[np.int8]:
@@ -340,10 +340,10 @@ def signs_from_words(words: Iterable[str | int]) -> NDArray[np.int8]:
         if isinstance(w, str):
             key = w.strip().lower()
             if key not in SIGN_WORDS:
-                raise ValueError(f"unknown side word {w!r}; use one of {sorted(SIGN_WORDS)}")
+                raise GeometryError(f"unknown side word {w!r}; use one of {sorted(SIGN_WORDS)}")
             out.append(SIGN_WORDS[key])
         elif w in (1, -1) and not isinstance(w, bool):
             out.append(int(w))
         else:
-            raise ValueError(f"a side must be 'left'/'right'/'+'/'-' or +1/-1, got {w!r}")
+            raise GeometryError(f"a side must be 'left'/'right'/'+'/'-' or +1/-1, got {w!r}")
     return np.array(out, dtype=np.int8)

@@ -76,14 +76,23 @@ class HSVThresholds:
         """Inverse of :meth:`to_dict`; raises PerceptionError on a malformed dict."""
         try:
             return cls(
-                hue_ranges=tuple((int(lo), int(hi)) for lo, hi in d["hue_ranges"]),
-                sat_min=int(d["sat_min"]),
-                val_min=int(d["val_min"]),
-                sat_max=int(d.get("sat_max", 255)),
-                val_max=int(d.get("val_max", 255)),
+                hue_ranges=tuple((_level(lo), _level(hi)) for lo, hi in d["hue_ranges"]),
+                sat_min=_level(d["sat_min"]),
+                val_min=_level(d["val_min"]),
+                sat_max=_level(d.get("sat_max", 255)),
+                val_max=_level(d.get("val_max", 255)),
             )
         except (KeyError, TypeError, ValueError) as exc:
             raise PerceptionError(f"malformed colour-filter thresholds {d!r}: {exc}") from exc
+
+
+def _level(value: Any) -> int:
+    """An HSV level read from JSON/TOML: a whole number (3.0 is accepted, 3.5 and True are not)."""
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        raise TypeError(f"{value!r:.20} is not a number")
+    if not float(value).is_integer():
+        raise ValueError(f"{value!r:.20} is not a whole number")
+    return int(value)
 
 
 RED_ROPE = HSVThresholds(hue_ranges=((0, 8), (170, 179)), sat_min=120, val_min=50)

@@ -21,6 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from cableroute.core.errors import PerceptionError
+from cableroute.perception.image_io import check_rgb
 
 
 @dataclass(frozen=True)
@@ -117,8 +118,8 @@ def refine_edges(
         above 0.018 they are the net's own; a frame with no cable, or whose cable has the
         colour of its surroundings, is returned unrefined.
     """
+    window = _refined_window(rgb, logits, params)  # checks both arguments first
     out = _sigmoid(np.asarray(logits, dtype=np.float32))
-    window = _refined_window(rgb, logits, params)
     if window is not None:
         out[window[0]] = window[1]
     return out
@@ -145,7 +146,11 @@ def _refined_window(
     rgb: NDArray[np.uint8], logits: NDArray[np.float32], params: GuidedEdges
 ) -> tuple[tuple[slice, slice], NDArray[np.float32]] | None:
     """The box around the cable and its refined probabilities (None: nothing to refine)."""
-    z = np.asarray(logits, dtype=np.float32)
+    rgb = check_rgb(rgb)
+    try:
+        z = np.asarray(logits, dtype=np.float32)
+    except (TypeError, ValueError) as exc:
+        raise PerceptionError(f"logits must be an (H, W) array of numbers: {exc}") from None
     if z.shape != rgb.shape[:2]:
         raise PerceptionError(f"logits {z.shape} and frame {rgb.shape[:2]} differ in size")
     support = (z > _SUPPORT_LOGIT).view(np.uint8)

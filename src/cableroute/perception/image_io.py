@@ -290,14 +290,29 @@ def write_rgb(path: str | Path, rgb: NDArray[np.uint8], *, jpeg_quality: int = 9
     return p
 
 
-def write_mask(path: str | Path, mask: NDArray[np.bool_]) -> Path:
-    """Write an (H, W) bool mask as an 8-bit image of 0 / 255 (use PNG: lossless)."""
+def mask_image(mask: NDArray[np.bool_]) -> NDArray[np.uint8]:
+    """An (H, W) mask (bool, or numbers that are all 0 or 1) as a 0 / 255 uint8 image.
+
+    Raises:
+        PerceptionError: not 2-D, or a value other than 0 and 1 (NaN, 255, 0.5).
+    """
     m = np.asarray(mask)
     if m.ndim != 2:
         raise PerceptionError(f"expected an (H, W) mask, got shape {m.shape}")
+    if m.dtype != np.bool_:
+        if not (np.issubdtype(m.dtype, np.number) and np.isin(m, (0, 1)).all()):
+            raise PerceptionError(
+                f"a mask must be bool or hold only 0 and 1, got {describe_array(m)}"
+            )
+    return m.astype(bool).view(np.uint8) * np.uint8(255)
+
+
+def write_mask(path: str | Path, mask: NDArray[np.bool_]) -> Path:
+    """Write an (H, W) bool mask as an 8-bit image of 0 / 255 (use PNG: lossless)."""
+    img = mask_image(mask)
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
-    if not cv2.imwrite(str(p), (m.astype(bool) * 255).astype(np.uint8)):
+    if not cv2.imwrite(str(p), img):
         raise PerceptionError(f"could not write {p}")
     return p
 

@@ -64,6 +64,10 @@ from cableroute.core.geometry import is_whole_number, polyline_lengths, resample
 from cableroute.perception.pointcloud import chain_distances, voxel_labels
 from cableroute.perception.view import View, segment_hidden
 
+MAX_NODES = 10_000
+"""Most chain nodes the initialiser and tracker make (the paper uses 50; 10**9 would exhaust
+memory instead of failing)."""
+
 HIDDEN_FRACTION = 0.8
 """A gap longer than ``max_gap`` is bridged only where the view hides this much of it."""
 
@@ -535,8 +539,10 @@ def initialize_chain(
     start_pos = np.asarray(fixed_end, dtype=np.float64).reshape(-1)
     if start_pos.shape != (dim,) or not np.all(np.isfinite(start_pos)):
         raise PerceptionError(f"fixed_end must be a finite ({dim},) position, got {start_pos}")
-    if not is_whole_number(n_nodes) or n_nodes < 2:
-        raise PerceptionError(f"n_nodes must be a whole number >= 2, got {n_nodes!r:.20}")
+    if not is_whole_number(n_nodes) or not 2 <= n_nodes <= MAX_NODES:
+        raise PerceptionError(
+            f"n_nodes must be a whole number in 2..{MAX_NODES}, got {n_nodes!r:.20}"
+        )
     if not (voxel > 0 and fine_voxel > 0 and fine_voxel <= voxel):
         raise PerceptionError(f"need 0 < fine_voxel <= voxel, got {fine_voxel}, {voxel}")
     pts = pts[np.all(np.isfinite(pts), axis=1)]

@@ -40,7 +40,7 @@ from cableroute.core.geometry import (
 )
 from cableroute.perception.cpd import cpd_register, warm_sigma2
 from cableroute.perception.pointcloud import chain_distances
-from cableroute.perception.reeb import initialize_chain
+from cableroute.perception.reeb import MAX_NODES, initialize_chain
 from cableroute.perception.view import View
 
 
@@ -177,8 +177,10 @@ class CableTracker:
             raise PerceptionError(f"fixed_end must be a finite (3,) position, got {self.fixed_end}")
         self.fixed_end = fe
         n = self.n_nodes
-        if not is_whole_number(n) or n < 3:
-            raise PerceptionError(f"n_nodes must be a whole number >= 3, got {n!r:.20}")
+        if not is_whole_number(n) or not 3 <= n <= MAX_NODES:
+            raise PerceptionError(
+                f"n_nodes must be a whole number in 3..{MAX_NODES}, got {n!r:.20}"
+            )
         length = self.cable_length
         if length is not None and (
             isinstance(length, bool)

@@ -88,10 +88,9 @@ def read_mask(path: str | Path) -> NDArray[np.bool_]:
 
 def write_mask(path: str | Path, mask: NDArray[np.bool_]) -> None:
     """Write an (H, W) bool mask as an 8-bit PNG with values 0 / 255."""
-    m = np.asarray(mask)
-    if m.ndim != 2:
-        raise PerceptionError(f"expected an (H, W) mask, got shape {m.shape}")
-    _write_png(Path(path), (m.astype(bool) * 255).astype(np.uint8))
+    from cableroute.perception.image_io import mask_image
+
+    _write_png(Path(path), mask_image(mask))
 
 
 def write_frame(
