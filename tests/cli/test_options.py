@@ -43,6 +43,16 @@ def test_retry_budget_and_standoff_reach_the_execution_config():
     assert config.retry_budget == 0 and config.stretch_standoff == 0.0 and not config.closed_loop
 
 
+def test_place_shift_reaches_the_arms_motion_limits():
+    from cableroute.sim.task import motion_limits
+
+    config = options.execution_config(_parse(["--place-shift", "0.03"]))
+    assert config.place_shift == 0.03 and motion_limits(config).place_shift == 0.03
+    assert ExecutionConfig.from_dict({"closed_loop": True}).place_shift == 0.0
+    with pytest.raises(SystemExit):
+        _parse(["--place-shift", "0.5"])
+
+
 @pytest.mark.parametrize("bad", ["-1", "2.5", "x", "51"])
 def test_a_bad_retry_budget_is_a_usage_error(bad, capsys):
     with pytest.raises(SystemExit) as exit_info:

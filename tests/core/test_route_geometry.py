@@ -98,3 +98,17 @@ def test_impossible_routes_raise() -> None:
     assert (info.value.first, info.value.second) == (0, 1)
     with pytest.raises(ValueError, match="sides must be"):
         taut_route([0.0, 0.0], [[0.3, 0.0]], [0.01], [0])
+
+
+def test_clear_descent_moves_a_place_off_a_post_only_when_it_must() -> None:
+    from cableroute.core.gripper import StaticScene, clear_descent, clearance
+
+    scene = StaticScene(np.array([[0.0, 0.0]]), np.array([0.01]), np.array([0.05]))
+    args = (0.07, 0.006, 0.0, 0.0045, scene)
+    far = np.array([0.2, 0.1])
+    np.testing.assert_array_equal(clear_descent(far, *args, max_shift=0.03, tolerance=0.001), far)
+    moved = clear_descent(np.zeros(2), *args, max_shift=0.04, tolerance=0.001)
+    assert moved is not None and 0.01 < np.hypot(*moved) <= 0.04
+    path = np.column_stack([np.tile(moved, (65, 1)), np.linspace(0.07, 0.006, 65)])
+    assert clearance(path, 0.0, 0.0045, scene, posts_only=True).min() >= -0.001
+    assert clear_descent(np.zeros(2), *args, max_shift=0.005, tolerance=0.001) is None

@@ -485,6 +485,8 @@ def _first_input(ex, nodes):
         {"stretch_standoff": float("nan")},
         {"confirm_margin": -0.01},
         {"min_confidence": 1.5},
+        {"place_shift": 0.5},
+        {"place_shift": float("inf")},
     ],
 )
 def test_execution_config_refuses_a_bad_budget_or_distance(bad):

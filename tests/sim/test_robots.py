@@ -378,3 +378,23 @@ def test_a_loaded_arm_may_move_to_relieve_the_load_but_not_to_add_to_it(one_post
     assert robot.position[0] < stopped_at + 0.005
     assert robot.move([[0.25, 0.0, 0.02]])  # back towards the clamp: relieves, goes through
     assert robot.tension() < 5.0
+
+
+@pytest.mark.parametrize("shift", [0.0, 0.04])
+def test_a_place_over_a_post_moves_off_it_with_place_shift(one_post_scenario, shift):
+    """Off, the descent stops on the post top and the cable is let go there; with
+    ``place_shift`` the arm puts it down beside the post instead."""
+    from cableroute.sim.robots import MotionLimits
+
+    w = CableWorld(one_post_scenario)
+    robot = make_robots(w, MotionLimits(place_shift=shift))[0]
+    assert robot.pick(0.1, 0.0, 0.0).success
+    robot.place(0.0, 0.03)  # straight over the 5 cm post
+    if shift == 0.0:
+        assert robot.stop_reason == "collision" and robot.place_shifted == 0.0
+        assert robot.position[2] > 0.05
+    else:
+        assert robot.stop_reason != "collision" and not w.reading().collision_stops
+        assert 0.015 < robot.place_shifted <= shift
+        assert robot.position[2] < 0.02  # down beside the post
+        assert np.hypot(robot.position[0], robot.position[1] - 0.03) > 0.015

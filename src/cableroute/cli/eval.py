@@ -242,6 +242,7 @@ def _check_throughput(args: argparse.Namespace) -> None:
             ("far_off_fallback", options.DEFAULT_FAR_OFF_FALLBACK),
             ("retry_fallback", options.DEFAULT_RETRY_FALLBACK),
             ("stretch_standoff", options.DEFAULT_STRETCH_STANDOFF),
+            ("place_shift", options.DEFAULT_PLACE_SHIFT),
         )
         if argtypes.given(args, name, default)
     ]

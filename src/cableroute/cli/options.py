@@ -2,7 +2,7 @@
 
 ``--policy``, ``--seed``, ``--perception``, ``--loop``, ``--retry-budget``, ``--confirm-route``,
 ``--min-confidence``, ``--force-limit``, ``--far-off-fallback``, ``--retry-fallback``,
-``--stretch-standoff`` and ``--weights`` mean the same in every command and have the same
+``--stretch-standoff``, ``--place-shift`` and ``--weights`` mean the same in every command and have the same
 defaults: the configuration of the README's results (estimated state, closed loop,
 force-limited arms, the best shipped policy). ``eval`` also takes lists
 (``--policy heatmap,rule``) and ``both`` for the modes.
@@ -24,6 +24,7 @@ DEFAULT_FORCE_LIMIT = True
 DEFAULT_FAR_OFF_FALLBACK = "none"
 DEFAULT_RETRY_FALLBACK = "none"
 DEFAULT_STRETCH_STANDOFF = ExecutionConfig.stretch_standoff
+DEFAULT_PLACE_SHIFT = ExecutionConfig.place_shift
 DEFAULT_RETRY_BUDGET = ExecutionConfig.retry_budget
 DEFAULT_CONFIRM_ROUTE = ExecutionConfig.confirm_route
 DEFAULT_MIN_CONFIDENCE = ExecutionConfig.min_confidence
@@ -118,6 +119,15 @@ def add_episode_options(p: argparse.ArgumentParser, *, many: bool = False) -> No
         f"fixture, m (beyond the paper; 0: off; default: {DEFAULT_STRETCH_STANDOFF:g})",
     )
     p.add_argument(
+        "--place-shift",
+        type=argtypes.real(0.0, 0.1),
+        default=DEFAULT_PLACE_SHIFT,
+        metavar="M",
+        help="a place whose descent would land the gripper on a post moves to the nearest "
+        f"point at most this far that clears it, m (beyond the paper; 0: off; default: "
+        f"{DEFAULT_PLACE_SHIFT:g})",
+    )
+    p.add_argument(
         "--weights",
         default=None,
         metavar="DIR",
@@ -209,6 +219,7 @@ def execution_config(args: argparse.Namespace, **extra: object) -> ExecutionConf
         far_off_fallback=fallback,
         retry_fallback=retry,
         stretch_standoff=float(getattr(args, "stretch_standoff", DEFAULT_STRETCH_STANDOFF)),
+        place_shift=float(getattr(args, "place_shift", DEFAULT_PLACE_SHIFT)),
         retry_budget=int(getattr(args, "retry_budget", DEFAULT_RETRY_BUDGET)),
         confirm_route=bool(getattr(args, "confirm_route", DEFAULT_CONFIRM_ROUTE)),
         min_confidence=float(getattr(args, "min_confidence", DEFAULT_MIN_CONFIDENCE)),

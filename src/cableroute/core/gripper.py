@@ -147,6 +147,54 @@ def clearance(
     return np.minimum(best, _combine(axis_gap, arm_vertical).min(axis=1))
 
 
+def clear_descent(
+    xy: NDArray[np.floating],
+    z_from: float,
+    z_to: float,
+    rot: float,
+    jaw_half: float,
+    scene: StaticScene,
+    *,
+    max_shift: float,
+    tolerance: float,
+    step: float = 0.002,
+    directions: int = 16,
+) -> NDArray[np.float64] | None:
+    """Where to put down what the jaws hold: the point nearest ``xy`` whose straight descent
+    from ``z_from`` to ``z_to`` keeps the gripper clear of every post.
+
+    ``xy`` itself when its descent is clear; otherwise the clearest of ``directions`` points on
+    the smallest ring (radii ``step``, ``2 step``, ... up to ``max_shift``) that has a clear
+    one; None when no point within ``max_shift`` does. A real arm's planner does the same with
+    the fixtures' known positions before it lowers a cable, instead of feeling a finger land
+    on a post top and letting go there.
+
+    Args:
+        xy: (2,) intended place, table frame, m.
+        z_from, z_to: grasp-point heights at the start and end of the descent, m.
+        rot, jaw_half, scene: as :func:`clearance`.
+        max_shift: largest distance the place may move, m.
+        tolerance: penetration the arm's collision detection allows, m.
+        step: ring spacing, m.
+        directions: points per ring.
+    """
+    centre = np.asarray(xy, dtype=float).reshape(2)
+    n_z = max(2, int(np.ceil(abs(z_from - z_to) / 0.001)) + 1)
+    zs = np.linspace(z_from, z_to, n_z)
+    angles = np.linspace(0.0, 2 * np.pi, directions, endpoint=False)
+    ring = np.stack([np.cos(angles), np.sin(angles)], axis=1)
+    radii = np.arange(step, max_shift + 1e-9, step) if max_shift >= step else np.zeros(0)
+    for r in (0.0, *radii):
+        cands = centre[None] + (r * ring if r > 0 else np.zeros((1, 2)))
+        poses = np.concatenate(
+            [np.repeat(cands, n_z, axis=0), np.tile(zs, len(cands))[:, None]], axis=1
+        )
+        worst = clearance(poses, rot, jaw_half, scene, posts_only=True).reshape(-1, n_z).min(1)
+        if worst.max() >= -tolerance:
+            return cands[int(np.argmax(worst))]
+    return None
+
+
 __all__ = [
     "ARM_LENGTH",
     "ARM_RADIUS",
@@ -156,6 +204,7 @@ __all__ = [
     "PALM_HALF",
     "StaticScene",
     "arm_z",
+    "clear_descent",
     "clearance",
     "finger_x",
     "gripper_boxes",

@@ -264,6 +264,11 @@ def protocol_text(cfg: EvalConfig) -> str:
             else ""
         )
         + (
+            f"; places over a post moved up to {100 * ex.place_shift:g} cm to clear it"
+            if ex.place_shift
+            else ""
+        )
+        + (
             f"; a prediction its policy flags as far off replaced by the {ex.far_off_fallback} "
             "policy's action"
             if ex.far_off_fallback

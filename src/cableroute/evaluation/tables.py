@@ -268,7 +268,7 @@ def _used(row: Row, key: str, old_key: str) -> bool:
 
 def execution_notes(rows: Iterable[Row]) -> list[str]:
     """Notes on the beyond-paper execution options the trials used (force limit, reach guard,
-    stretch standoff, far-off fallback, retry fallback)."""
+    stretch standoff, place shift, far-off fallback, retry fallback)."""
     rows = list(rows)
     notes = []
     for key, old_key, what in (
@@ -283,6 +283,7 @@ def execution_notes(rows: Iterable[Row]) -> list[str]:
             "stretch_standoff",
             "stretches held back from the fixture (`--stretch-standoff`)",
         ),
+        ("place_shift", "place_shift", "places moved off the posts (`--place-shift`)"),
         (
             "far_off_fallback",
             "far_off_fallback",

@@ -80,6 +80,11 @@ fixture point (``ExecutionConfig.stretch_standoff``; docs/decisions.md, "The str
 off")."""
 
 
+PLACE_SHIFT = 0.0
+"""m: how far a place over a post may move to clear it (``ExecutionConfig.place_shift``; off
+until measured on the suites)."""
+
+
 RETRY_BUDGET = 10
 """Default closed-loop retry budget: steps beyond the initial plan. On 179 hard training
 scenarios the heatmap routed 79 within 3, 94 within 6 and 104 within 10 (docs/decisions.md,
@@ -149,6 +154,11 @@ class ExecutionConfig:
             actions.give_tether`): holding the cable within a few centimetres of the fixture
             left too little cable to bend round it (beyond the paper; 0: off, as the paper;
             docs/decisions.md, "The stretch stands off").
+        place_shift: m; a place whose descent would bring the gripper down on a post (a
+            finger on its top: the cable was let go there, short of the place) moves to the
+            nearest point at most this far where the closed jaws clear every post, found from
+            the fixtures' known positions (:func:`~cableroute.core.gripper.clear_descent`;
+            beyond the paper; 0: off).
         far_off_fallback: the registered policy (:mod:`cableroute.primitives.registry`) whose
             action is executed instead when a policy flags its own prediction as far off
             (failure mode C's "far-off prediction"; the learned action is kept in the new
@@ -181,6 +191,7 @@ class ExecutionConfig:
     reach_guard: bool = False
     reach_taut: float = 0.95
     stretch_standoff: float = STRETCH_STANDOFF
+    place_shift: float = PLACE_SHIFT
     far_off_fallback: str = ""
     retry_fallback: str = ""
 
@@ -194,6 +205,10 @@ class ExecutionConfig:
         if not (math.isfinite(self.stretch_standoff) and self.stretch_standoff >= 0):
             raise CableRouteError(
                 f"stretch_standoff must be a finite distance >= 0 m, got {self.stretch_standoff}"
+            )
+        if not (math.isfinite(self.place_shift) and 0 <= self.place_shift <= 0.1):
+            raise CableRouteError(
+                f"place_shift must be a finite distance in 0..0.1 m, got {self.place_shift}"
             )
         if not (math.isfinite(self.min_confidence) and 0 <= self.min_confidence <= 1):
             raise CableRouteError(f"min_confidence must be in [0, 1], got {self.min_confidence}")
@@ -231,13 +246,14 @@ class ExecutionConfig:
         """Inverse of :meth:`to_dict` (unknown keys ignored; ``compliant`` of older records reads
         as ``force_limit``; their ``force_limit_fraction``/``compliance``, a fraction of the
         fixture-force limit that the arms no longer sense, is dropped; records without
-        ``stretch_standoff``, ``confirm_route``, ``min_confidence`` or ``retry_fallback`` predate
-        them: 0, off, 0 and none)."""
+        ``stretch_standoff``, ``confirm_route``, ``min_confidence``, ``retry_fallback`` or
+        ``place_shift`` predate them: 0, off, 0, none and 0)."""
         d = dict(d)
         d.setdefault("stretch_standoff", 0.0)  # records from before the option had none
         d.setdefault("confirm_route", False)
         d.setdefault("min_confidence", 0.0)
         d.setdefault("retry_fallback", "")
+        d.setdefault("place_shift", 0.0)
         if "compliant" in d:
             d.setdefault("force_limit", d.pop("compliant"))
         known = {f.name for f in fields(cls)}

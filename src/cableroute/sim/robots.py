@@ -34,6 +34,7 @@ from cableroute.core.gripper import (
     FINGERTIP_DEPTH,
     JAW_OPEN_HALF,
     StaticScene,
+    clear_descent,
     clearance,
     finger_x,
 )
@@ -98,6 +99,10 @@ class MotionLimits:
             top, m; lower carries (a stretch's) go round it (:func:`detour_waypoints`).
         finger_radius: horizontal reach of the closed jaws round the grasp point, m (a detour
             keeps post radius + this from the post's axis).
+        place_shift: a place whose descent would bring the gripper down on a post moves to
+            the nearest point at most this far where it does not
+            (:func:`~cableroute.core.gripper.clear_descent`), m (0: off; the descent then
+            stops on the post top and the cable is let go there).
         noise: the wrist sensor's noise model.
     """
 
@@ -122,6 +127,7 @@ class MotionLimits:
     contact_tolerance: float = CONTACT_TOLERANCE
     post_margin: float = 0.01
     finger_radius: float = 0.025
+    place_shift: float = 0.0
     noise: WristNoise = field(default_factory=WristNoise)
 
     @classmethod
@@ -164,6 +170,7 @@ class SimRobot:
             a collision stop.
         stop_reason: ``"force"`` (a protective stop on the wrist forces), ``"collision"``,
             ``"touch"`` (a guarded descent felt a touch) or ``""``, for the last motion.
+        place_shifted: how far the last place moved off a post, m (``limits.place_shift``).
     """
 
     def __init__(
@@ -197,6 +204,7 @@ class SimRobot:
         self._jaw = JAW_OPEN_HALF
         self.safety_stopped = False
         self.stop_reason = ""
+        self.place_shifted = 0.0
         self._travelled = np.zeros((1, 3))
         rng = np.random.default_rng([0 if seed is None else int(seed), index])
         self.sensor = WristSensor(self.limits.noise, rng)
@@ -532,7 +540,9 @@ class SimRobot:
     def place(self, x: float, y: float, lift: float | None = None) -> None:
         """Carry the cable at lift height to above (x, y), then lower it onto the table.
 
-        ``lift``: carrying height, m (default: the height the pick lifted to). The descent is
+        ``lift``: carrying height, m (default: the height the pick lifted to). With
+        ``limits.place_shift`` a place over a post moves first (``place_shifted``: how far, m,
+        for the last place). The descent is
         a guarded move: it stops where the held cable or the gripper lands on something (the
         wrist's upward force grows by ``limits.place_touch_force``). After a protective or a
         collision stop the arm yields back along its path (:meth:`_yield`); a stop during the
@@ -542,6 +552,21 @@ class SimRobot:
             raise PrimitiveError(f"{self.name}: non-finite place target ({x}, {y})")
         here = self.position
         lift = max(float(here[2]), self.grasp_height) if lift is None else float(lift)
+        self.place_shifted = 0.0
+        if self.limits.place_shift > 0:
+            clear = clear_descent(
+                np.array([x, y]),
+                lift,
+                self.grasp_height,
+                self._rot,
+                self._jaw,
+                self._scene,
+                max_shift=self.limits.place_shift,
+                tolerance=self.limits.contact_tolerance,
+            )
+            if clear is not None:
+                self.place_shifted = float(np.hypot(clear[0] - x, clear[1] - y))
+                x, y = float(clear[0]), float(clear[1])
         path = []
         if abs(here[2] - lift) > 1e-3:
             path.append([here[0], here[1], lift])

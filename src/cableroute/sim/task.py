@@ -37,7 +37,9 @@ from cableroute.sim.world import CableWorld
 def motion_limits(config: ExecutionConfig, max_tension: float | None = None) -> MotionLimits:
     """The simulated arms' motion limits under an execution config (its robot limits, capped
     at the cable's rated ``max_tension``, N)."""
-    return MotionLimits.from_robot_limits(config.robot_limits(max_tension))
+    return MotionLimits.from_robot_limits(
+        config.robot_limits(max_tension), place_shift=config.place_shift
+    )
 
 
 @dataclass(frozen=True)
