@@ -96,11 +96,14 @@ class ActionOutcome:
         grasp: the pick's result.
         lifted_height: the observed cable height the jaws closed at (None: table level).
         gave: how far the holding arm moved in after the carry stopped on the wrist forces, m.
+        shifted: how far the place moved off a post (``place_shifted`` of an arm that has it,
+            :attr:`~cableroute.execution.config.ExecutionConfig.place_shift`), m.
     """
 
     grasp: GraspResult
     lifted_height: float | None = None
     gave: float = 0.0
+    shifted: float = 0.0
 
 
 def give_tether(
@@ -203,6 +206,7 @@ def execute_action(
     if not grasp.success:
         return ActionOutcome(grasp, height)
     robot.place(action.place_xy[0], action.place_xy[1], lift)
+    shifted = float(getattr(robot, "place_shifted", 0.0))
     gave = 0.0
     holders = [r for i, r in enumerate(robots) if i != action.robot and r.holding]
     if give and holders and not action.hold_after:
@@ -210,7 +214,7 @@ def execute_action(
         gave = give_and_carry_on(robots, action.robot, action.place_xy, lift, tether)
     if action.hold_after:
         robot.hold()
-    return ActionOutcome(grasp, height, gave)
+    return ActionOutcome(grasp, height, gave, shifted)
 
 
 def release_all(

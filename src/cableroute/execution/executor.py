@@ -347,7 +347,12 @@ class Executor:
             )
             grasp = done.grasp
             rec.grasps.append(
-                {**asdict(grasp), "lifted_height": done.lifted_height, "gave": done.gave}
+                {
+                    **asdict(grasp),
+                    "lifted_height": done.lifted_height,
+                    "gave": done.gave,
+                    "shifted": done.shifted,
+                }
             )
             if not grasp.success:
                 far_off = True
