@@ -81,8 +81,8 @@ off")."""
 
 
 PLACE_SHIFT = 0.0
-"""m: how far a place over a post may move to clear it (``ExecutionConfig.place_shift``; off
-until measured on the suites)."""
+"""m: how far a place over a post may move to clear it (``ExecutionConfig.place_shift``; off:
+3 cm routed fewer `hard` training seeds, docs/decisions.md, "Places moved off the posts")."""
 
 
 RETRY_BUDGET = 10
