@@ -2,8 +2,8 @@
 
 ``--policy``, ``--seed``, ``--perception``, ``--loop``, ``--retry-budget``, ``--confirm-route``,
 ``--min-confidence``, ``--force-limit``, ``--far-off-fallback``, ``--retry-fallback``,
-``--stretch-standoff``, ``--place-shift`` and ``--weights`` mean the same in every command and have the same
-defaults: the configuration of the README's results (estimated state, closed loop,
+``--stretch-standoff``, ``--place-shift`` and ``--weights`` mean the same in every command and
+have the same defaults: the configuration of the README's results (estimated state, closed loop,
 force-limited arms, the best shipped policy). ``eval`` also takes lists
 (``--policy heatmap,rule``) and ``both`` for the modes.
 """

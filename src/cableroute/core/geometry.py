@@ -79,9 +79,9 @@ def _polyline(points: object, who: str, min_points: int) -> NDArray[np.float64]:
     """``points`` as an (M >= min_points, D) float64 array.
 
     Raises:
-        ValueError: one line naming ``who`` and what it got.
+        GeometryError: one line naming ``who`` and what it got.
     """
-    pts = float_array(points, f"{who}: points")
+    pts = float_array(points, f"{who}: points", GeometryError)
     if pts.ndim != 2 or pts.shape[0] < min_points:
         m = f"M>={min_points}" if min_points else "M"
         raise GeometryError(f"{who} needs an ({m}, D) array for points, got shape {pts.shape}")

@@ -183,9 +183,9 @@ def clear_descent(
     zs = np.linspace(z_from, z_to, n_z)
     angles = np.linspace(0.0, 2 * np.pi, directions, endpoint=False)
     ring = np.stack([np.cos(angles), np.sin(angles)], axis=1)
-    radii = np.arange(step, max_shift + 1e-9, step) if max_shift >= step else np.zeros(0)
-    for r in (0.0, *radii):
-        cands = centre[None] + (r * ring if r > 0 else np.zeros((1, 2)))
+    rings = [np.zeros((1, 2))] + [r * ring for r in np.arange(step, max_shift + 1e-9, step)]
+    for offsets in rings:
+        cands = centre[None] + offsets
         poses = np.concatenate(
             [np.repeat(cands, n_z, axis=0), np.tile(zs, len(cands))[:, None]], axis=1
         )

@@ -299,11 +299,8 @@ def mask_image(mask: NDArray[np.bool_]) -> NDArray[np.uint8]:
     m = np.asarray(mask)
     if m.ndim != 2:
         raise PerceptionError(f"expected an (H, W) mask, got shape {m.shape}")
-    if m.dtype != np.bool_:
-        if not (np.issubdtype(m.dtype, np.number) and np.isin(m, (0, 1)).all()):
-            raise PerceptionError(
-                f"a mask must be bool or hold only 0 and 1, got {describe_array(m)}"
-            )
+    if m.dtype != np.bool_ and not (np.issubdtype(m.dtype, np.number) and np.isin(m, (0, 1)).all()):
+        raise PerceptionError(f"a mask must be bool or hold only 0 and 1, got {describe_array(m)}")
     return m.astype(bool).view(np.uint8) * np.uint8(255)
 
 

@@ -39,7 +39,7 @@ from cableroute.core.gripper import (
     finger_x,
 )
 from cableroute.core.interfaces import GraspResult
-from cableroute.execution.config import RobotLimits
+from cableroute.execution.config import PLACE_SHIFT, RobotLimits
 from cableroute.sim.collision import first_blocked
 from cableroute.sim.mjcf import GRIPPER_HOME, GRIPPER_NAMES
 from cableroute.sim.world import CableWorld
@@ -127,7 +127,7 @@ class MotionLimits:
     contact_tolerance: float = CONTACT_TOLERANCE
     post_margin: float = 0.01
     finger_radius: float = 0.025
-    place_shift: float = 0.0
+    place_shift: float = PLACE_SHIFT
     noise: WristNoise = field(default_factory=WristNoise)
 
     @classmethod
