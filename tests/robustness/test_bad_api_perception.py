@@ -109,6 +109,22 @@ def test_cpd_refuses_parameters_that_give_nan_nodes(case):
     refused(lambda: cpd_register(LINE, PRIOR, **case[1]), case[2])
 
 
+def test_cpd_refuses_coordinates_that_are_not_metres():
+    """At 1e200 m the squared distances overflowed and every node came back NaN."""
+    refused(lambda: cpd_register(np.vstack([LINE, [[1e200, 0.0, 0.0]]]), PRIOR), r"beyond 1e\+06 m")
+    refused(lambda: cpd_register(LINE, PRIOR * 1e7), r"beyond 1e\+06 m")
+    refused(lambda: cpd_register([["a", "b", "c"]], PRIOR), "array of numbers")
+
+
+def test_tracker_drops_a_far_outlier_like_a_nan_row():
+    tracker = CableTracker(FIXED_END, 0.6)
+    first = tracker.update(LINE)
+    junk = np.vstack([LINE, [[1e200, 0.0, 0.0], [NAN, 0.0, 0.0], [INF, 0.0, 0.0]]])
+    again = tracker.update(junk)
+    assert not first.lost and not again.lost and "tracked by CPD" in again.message
+    assert np.all(np.isfinite(again.nodes)) and again.confidence > 0.5
+
+
 CHAINS = [
     ("equalize-n-1", lambda: equalize_spacing(PRIOR, 1), "n must be a whole number >= 2"),
     ("equalize-n-fraction", lambda: equalize_spacing(PRIOR, 2.5), "n must be a whole"),

@@ -135,9 +135,14 @@ def _finite_number(value: object) -> bool:
         return False
 
 
+MAX_COORDINATE = 1e6
+"""Largest coordinate magnitude :func:`cpd_register` accepts, m: farther than 1000 km from the
+origin is a unit mistake, not a table, and its squared distances would overflow float32."""
+
+
 def _check(points: ArrayLike, prior: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    y = np.asarray(points, dtype=np.float64)
-    x = np.asarray(prior, dtype=np.float64)
+    y = float_array(points, "cpd_register: points", PerceptionError)
+    x = float_array(prior, "cpd_register: prior", PerceptionError)
     if y.ndim != 2 or x.ndim != 2 or y.shape[1] != x.shape[1]:
         raise PerceptionError(f"need (M, D) points and (N, D) prior, got {y.shape} and {x.shape}")
     if len(y) == 0:
@@ -146,6 +151,12 @@ def _check(points: ArrayLike, prior: ArrayLike) -> tuple[NDArray[np.float64], ND
         raise PerceptionError(f"cpd_register needs at least 2 prior nodes, got {len(x)}")
     if not (np.all(np.isfinite(y)) and np.all(np.isfinite(x))):
         raise PerceptionError("points and prior must be finite")
+    far = max(float(np.abs(y).max()), float(np.abs(x).max()))
+    if far > MAX_COORDINATE:
+        raise PerceptionError(
+            f"cpd_register: a coordinate of {far:.3g} m lies beyond {MAX_COORDINATE:.0e} m "
+            "(points and prior are metres)"
+        )
     return y, x
 
 

@@ -38,7 +38,7 @@ from cableroute.core.geometry import (
     polyline_lengths,
     resample_polyline,
 )
-from cableroute.perception.cpd import cpd_register, warm_sigma2
+from cableroute.perception.cpd import MAX_COORDINATE, cpd_register, warm_sigma2
 from cableroute.perception.pointcloud import chain_distances
 from cableroute.perception.reeb import MAX_NODES, initialize_chain
 from cableroute.perception.view import View
@@ -218,7 +218,8 @@ class CableTracker:
         """Estimate the chain from this frame's cable points.
 
         Args:
-            points: (M, 3) cable points, table frame, m (non-finite rows are dropped).
+            points: (M, 3) cable points, table frame, m (rows that are not finite or lie
+                beyond :data:`~cableroute.perception.cpd.MAX_COORDINATE` are dropped).
             anchors: ``{node index: (3,) position}`` of nodes known this frame (e.g. held by a
                 gripper), table frame, m; used as CPD anchors.
             view: what the camera sees this frame; lets a chain that runs out of the image be
@@ -235,7 +236,7 @@ class CableTracker:
         if pts.ndim != 2 or pts.shape[1] != 3:
             raise PerceptionError(f"points must be an (M, 3) array, got shape {pts.shape}")
         _check_anchors(anchors)
-        pts = pts[np.all(np.isfinite(pts), axis=1)]
+        pts = pts[np.all(np.abs(pts) <= MAX_COORDINATE, axis=1)]  # NaN and inf fail too
         if self.axis_offset:
             pts = pts - np.array([0.0, 0.0, self.axis_offset])
         if len(pts) < self.min_points:
