@@ -322,7 +322,10 @@ def add_pipeline_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--workers", type=int, default=d.workers)
     p.add_argument("--ray-address", default=None, help="run on a Ray cluster")
     p.add_argument(
-        "--install", action="store_true", help="copy the final weights into cableroute/weights/"
+        "--install",
+        action="store_true",
+        help="once the pipeline has finished (what is left of it, evaluation included, runs "
+        "first), copy its final weights and manifest into cableroute/weights/",
     )
     p.add_argument("--no-progress", action="store_true")
 
