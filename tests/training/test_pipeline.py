@@ -59,12 +59,12 @@ def test_the_pipelines_suites_are_evaluation_suites():
 
 
 def test_fine_tuning_rounds_keep_each_shipped_models_canvas():
+    from cableroute.primitives.learned.policy import load_description
     from cableroute.training.primitives.train import init_canvas_size
 
-    assert (
-        init_canvas_size("heatmap", "shipped", 32),
-        init_canvas_size("regression", "shipped", 32),
-    ) == (96, 64)
+    for name in ("heatmap", "regression"):
+        shipped = load_description(name)["canvas"]["size"]
+        assert shipped != 32 and init_canvas_size(name, "shipped", 32) == shipped
     assert init_canvas_size("heatmap", "scratch", 32) == 32
 
 
