@@ -2,14 +2,18 @@
 
 from __future__ import annotations
 
+import json
+from importlib import resources
 from pathlib import Path
 
 import pytest
 
 from cableroute.evaluation.summary import BEGIN, END, results_summary
+from cableroute.primitives.learned.policy import load_description
 
 ROOT = Path(__file__).resolve().parents[2]
 SUITES = ("table1", "table2", "random", "hard")
+WEIGHTS = Path(str(resources.files("cableroute") / "weights"))
 
 
 def test_readme_results_block_is_the_summary_of_docs_results():
@@ -22,3 +26,20 @@ def test_readme_results_block_is_the_summary_of_docs_results():
     readme = (ROOT / "README.md").read_text(encoding="utf-8")
     block = readme.split(BEGIN, 1)[1].split(END, 1)[0].strip()
     assert block == results_summary(folders).to_markdown().strip()
+
+
+def test_shipped_records_ran_with_the_shipped_weights():
+    """Every learned policy's trials in docs/results ran with the weights the package ships,
+    and those weights name the training manifest that made them."""
+    results = ROOT / "docs" / "results"
+    if not results.is_dir():
+        pytest.skip("no shipped records (not a source checkout)")
+    shipped = {name: load_description(name)["sha256"] for name in ("heatmap", "regression")}
+    manifest = json.loads((WEIGHTS / "training-manifest.json").read_text(encoding="utf-8"))
+    assert manifest["stages"]["final"]["sha256"] == shipped
+    for name in shipped:
+        assert load_description(name)["manifest"] == "training-manifest.json"
+    for info in sorted(results.glob("*/eval_info.json")):
+        used = json.loads(info.read_text(encoding="utf-8"))["config"]["weights_sha256"]
+        for name, sha in used.items():
+            assert sha == shipped[name], f"{info.parent.name}: {name} ran with other weights"
