@@ -34,11 +34,11 @@ def test_shipped_records_ran_with_the_shipped_weights():
     results = ROOT / "docs" / "results"
     if not results.is_dir():
         pytest.skip("no shipped records (not a source checkout)")
-    shipped = {name: load_description(name)["sha256"] for name in ("heatmap", "regression")}
+    descriptions = {name: load_description(name) for name in ("heatmap", "regression")}
+    shipped = {name: desc["sha256"] for name, desc in descriptions.items()}
     manifest = json.loads((WEIGHTS / "training-manifest.json").read_text(encoding="utf-8"))
     assert manifest["stages"]["final"]["sha256"] == shipped
-    for name in shipped:
-        assert load_description(name)["manifest"] == "training-manifest.json"
+    assert all(desc["manifest"] == "training-manifest.json" for desc in descriptions.values())
     for info in sorted(results.glob("*/eval_info.json")):
         used = json.loads(info.read_text(encoding="utf-8"))["config"]["weights_sha256"]
         for name, sha in used.items():
