@@ -51,6 +51,11 @@ def test_place_shift_reaches_the_arms_motion_limits():
     assert ExecutionConfig.from_dict({"closed_loop": True}).place_shift == 0.0
     with pytest.raises(SystemExit):
         _parse(["--place-shift", "0.5"])
+    axis = options.execution_config(_parse(["--place-shift", "0.03", "--place-shift-mode", "axis"]))
+    assert motion_limits(axis).place_shift_mode == "axis"
+    assert ExecutionConfig.from_dict({"closed_loop": True}).place_shift_mode == "ring"
+    with pytest.raises(SystemExit):
+        _parse(["--place-shift-mode", "spiral"])
 
 
 @pytest.mark.parametrize("bad", ["-1", "2.5", "x", "51"])

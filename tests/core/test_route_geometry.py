@@ -112,3 +112,19 @@ def test_clear_descent_moves_a_place_off_a_post_only_when_it_must() -> None:
     path = np.column_stack([np.tile(moved, (65, 1)), np.linspace(0.07, 0.006, 65)])
     assert clearance(path, 0.0, 0.0045, scene, posts_only=True).min() >= -0.001
     assert clear_descent(np.zeros(2), *args, max_shift=0.005, tolerance=0.001) is None
+
+
+def test_clear_descent_along_an_axis_moves_the_place_only_along_it() -> None:
+    from cableroute.core.gripper import StaticScene, clear_descent
+
+    scene = StaticScene(np.array([[0.0, 0.0]]), np.array([0.01]), np.array([0.05]))
+    args = (0.07, 0.006, 0.0, 0.0045, scene)
+    ring = clear_descent(np.zeros(2), *args, max_shift=0.06, tolerance=0.001)
+    for along in ([1.0, 0.0], [0.0, -2.0]):
+        moved = clear_descent(np.zeros(2), *args, max_shift=0.06, tolerance=0.001, along=along)
+        assert moved is not None
+        unit = np.asarray(along) / np.linalg.norm(along)
+        np.testing.assert_allclose(moved, unit * np.linalg.norm(moved), atol=1e-12)
+        assert np.linalg.norm(moved) >= np.linalg.norm(ring) - 1e-9  # a ray, not the ring
+    with pytest.raises(ValueError, match="along"):
+        clear_descent(np.zeros(2), *args, max_shift=0.06, tolerance=0.001, along=[0.0, 0.0])

@@ -11,6 +11,7 @@ from cableroute.execution.actions import (
     GIVE_TRIES,
     execute_action,
     give_tether,
+    place_axis,
 )
 
 
@@ -137,3 +138,44 @@ def test_the_give_never_stretches_the_span_behind_the_holder() -> None:
     anchor, radius = give_tether(nodes, xy[j])
     assert 0.0 < done.gave < GIVE_STEP and len(mover.places) == 2  # one short give, carried on
     assert np.linalg.norm(holder.position[:2] - anchor) <= radius + 1e-9
+
+
+def _channel_points():
+    from cableroute.core.types import FixturePoint
+
+    return [
+        FixturePoint("A.left", (0.2, 0.01), 1, "A", "channel"),
+        FixturePoint("A.right", (0.2, -0.01), -1, "A", "channel"),
+        FixturePoint("B", (0.4, 0.1), 1, "B", "single"),
+    ]
+
+
+def test_the_place_axis_points_past_the_channel_away_from_the_holder() -> None:
+    posts = _channel_points()
+    insert = PrimitiveAction("insert", 1, (0.1, 0.0), 0.0, (0.22, 0.0), 20, hold_after=False)
+    np.testing.assert_allclose(place_axis(insert, posts, "A.left", (0.0, 0.0)), [1.0, 0.0])
+    np.testing.assert_allclose(place_axis(insert, posts, "A.right", (0.5, 0.0)), [-1.0, 0.0])
+    cross = PrimitiveAction("cross", 1, (0.3, 0.0), 0.0, (0.4, 0.13), 20, hold_after=False)
+    np.testing.assert_allclose(place_axis(cross, posts, "B", (0.0, 0.0)), [0.0, 1.0])
+    held = PrimitiveAction("stretch", 0, (0.1, 0.0), 0.0, (0.15, 0.0), 10, hold_after=True)
+    assert place_axis(held, posts, "A.left", None) is None
+    assert place_axis(insert, posts, "Z", (0.0, 0.0)) is None
+
+
+def test_an_axis_shift_gives_the_final_place_a_direction_only() -> None:
+    class AxisArm(FakeArm):
+        def place(self, x, y, lift=None, along=None) -> None:
+            self.alongs.append(along)
+            super().place(x, y, lift)
+
+    arms = [AxisArm("robot0", (0.0, 0.0, 0.006)), AxisArm("robot1", (0.1, 0.0, 0.006))]
+    for arm in arms:
+        arm.alongs = []
+    arms[0].holding = True
+    insert = PrimitiveAction("insert", 1, (0.1, 0.0), 0.0, (0.22, 0.0), 20, hold_after=False)
+    execute_action(arms, insert, _straight_nodes(), {"insert": 0.07}, _channel_points())
+    assert arms[1].alongs == [None]  # no target: no direction, as before
+    execute_action(
+        arms, insert, _straight_nodes(), {"insert": 0.07}, _channel_points(), shift_target="A.left"
+    )
+    np.testing.assert_allclose(arms[1].alongs[-1], [1.0, 0.0])

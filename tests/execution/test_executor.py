@@ -487,6 +487,7 @@ def _first_input(ex, nodes):
         {"min_confidence": 1.5},
         {"place_shift": 0.5},
         {"place_shift": float("inf")},
+        {"place_shift_mode": "spiral"},
     ],
 )
 def test_execution_config_refuses_a_bad_budget_or_distance(bad):

@@ -398,3 +398,14 @@ def test_a_place_over_a_post_moves_off_it_with_place_shift(one_post_scenario, sh
         assert 0.015 < robot.place_shifted <= shift
         assert robot.position[2] < 0.02  # down beside the post
         assert np.hypot(robot.position[0], robot.position[1] - 0.03) > 0.015
+
+
+def test_an_axis_place_shift_moves_only_a_place_given_a_direction(one_post_scenario):
+    from cableroute.sim.robots import MotionLimits
+
+    w = CableWorld(one_post_scenario)
+    robot = make_robots(w, MotionLimits(place_shift=0.04, place_shift_mode="axis"))[0]
+    assert robot.pick(0.1, 0.0, 0.0).success
+    robot.place(0.0, 0.03, along=np.array([0.0, 1.0]))  # over the post, free to move in +y
+    assert robot.stop_reason != "collision" and 0.015 < robot.place_shifted <= 0.04 + 1e-9
+    assert abs(robot.position[0]) < 0.003 and robot.position[1] > 0.03

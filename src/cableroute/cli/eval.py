@@ -243,6 +243,7 @@ def _check_throughput(args: argparse.Namespace) -> None:
             ("retry_fallback", options.DEFAULT_RETRY_FALLBACK),
             ("stretch_standoff", options.DEFAULT_STRETCH_STANDOFF),
             ("place_shift", options.DEFAULT_PLACE_SHIFT),
+            ("place_shift_mode", options.DEFAULT_PLACE_SHIFT_MODE),
         )
         if argtypes.given(args, name, default)
     ]

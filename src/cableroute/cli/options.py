@@ -16,7 +16,7 @@ from pathlib import Path
 from cableroute.cli import argtypes
 from cableroute.core.errors import CableRouteError
 from cableroute.core.types import LOOP_MODES, PERCEPTION_MODES
-from cableroute.execution.config import ExecutionConfig
+from cableroute.execution.config import PLACE_SHIFT_MODES, ExecutionConfig
 
 DEFAULT_PERCEPTION = "estimated"
 DEFAULT_LOOP = "closed"
@@ -25,6 +25,7 @@ DEFAULT_FAR_OFF_FALLBACK = "none"
 DEFAULT_RETRY_FALLBACK = "none"
 DEFAULT_STRETCH_STANDOFF = ExecutionConfig.stretch_standoff
 DEFAULT_PLACE_SHIFT = ExecutionConfig.place_shift
+DEFAULT_PLACE_SHIFT_MODE = ExecutionConfig.place_shift_mode
 DEFAULT_RETRY_BUDGET = ExecutionConfig.retry_budget
 DEFAULT_CONFIRM_ROUTE = ExecutionConfig.confirm_route
 DEFAULT_MIN_CONFIDENCE = ExecutionConfig.min_confidence
@@ -128,6 +129,14 @@ def add_episode_options(p: argparse.ArgumentParser, *, many: bool = False) -> No
         f"{DEFAULT_PLACE_SHIFT:g})",
     )
     p.add_argument(
+        "--place-shift-mode",
+        choices=PLACE_SHIFT_MODES,
+        default=DEFAULT_PLACE_SHIFT_MODE,
+        help="with --place-shift: ring moves any place over a post, in any direction; axis "
+        "only the final place of a cross or insert, along its channel's axis away from the "
+        f"holder (default: {DEFAULT_PLACE_SHIFT_MODE})",
+    )
+    p.add_argument(
         "--weights",
         default=None,
         metavar="DIR",
@@ -220,6 +229,7 @@ def execution_config(args: argparse.Namespace, **extra: object) -> ExecutionConf
         retry_fallback=retry,
         stretch_standoff=float(getattr(args, "stretch_standoff", DEFAULT_STRETCH_STANDOFF)),
         place_shift=float(getattr(args, "place_shift", DEFAULT_PLACE_SHIFT)),
+        place_shift_mode=str(getattr(args, "place_shift_mode", DEFAULT_PLACE_SHIFT_MODE)),
         retry_budget=int(getattr(args, "retry_budget", DEFAULT_RETRY_BUDGET)),
         confirm_route=bool(getattr(args, "confirm_route", DEFAULT_CONFIRM_ROUTE)),
         min_confidence=float(getattr(args, "min_confidence", DEFAULT_MIN_CONFIDENCE)),

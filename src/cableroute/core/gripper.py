@@ -159,6 +159,7 @@ def clear_descent(
     tolerance: float,
     step: float = 0.002,
     directions: int = 16,
+    along: NDArray[np.floating] | None = None,
 ) -> NDArray[np.float64] | None:
     """Where to put down what the jaws hold: the point nearest ``xy`` whose straight descent
     from ``z_from`` to ``z_to`` keeps the gripper clear of every post.
@@ -177,12 +178,20 @@ def clear_descent(
         tolerance: penetration the arm's collision detection allows, m.
         step: ring spacing, m.
         directions: points per ring.
+        along: (2,) direction the place may move in (normalised here); None: any direction.
     """
     centre = np.asarray(xy, dtype=float).reshape(2)
     n_z = max(2, int(np.ceil(abs(z_from - z_to) / 0.001)) + 1)
     zs = np.linspace(z_from, z_to, n_z)
-    angles = np.linspace(0.0, 2 * np.pi, directions, endpoint=False)
-    ring = np.stack([np.cos(angles), np.sin(angles)], axis=1)
+    if along is None:
+        angles = np.linspace(0.0, 2 * np.pi, directions, endpoint=False)
+        ring = np.stack([np.cos(angles), np.sin(angles)], axis=1)
+    else:
+        a = np.asarray(along, dtype=float).reshape(2)
+        size = float(np.linalg.norm(a))
+        if not (np.isfinite(size) and size > 0):
+            raise ValueError(f"along must be a finite non-zero direction, got {a}")
+        ring = (a / size)[None]
     rings = [np.zeros((1, 2))] + [r * ring for r in np.arange(step, max_shift + 1e-9, step)]
     for offsets in rings:
         cands = centre[None] + offsets

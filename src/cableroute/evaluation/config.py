@@ -265,6 +265,11 @@ def protocol_text(cfg: EvalConfig) -> str:
         )
         + (
             f"; places over a post moved up to {100 * ex.place_shift:g} cm to clear it"
+            + (
+                " (final cross/insert places, along the axis)"
+                if ex.place_shift_mode == "axis"
+                else ""
+            )
             if ex.place_shift
             else ""
         )

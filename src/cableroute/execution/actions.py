@@ -120,12 +120,49 @@ def give_tether(
     return anchor, GIVE_TAUT * max(float(s[j]) - c, 0.0)
 
 
+def place_axis(
+    action: PrimitiveAction,
+    posts: Sequence[FixturePoint],
+    target: str,
+    holder_xy: Sequence[float] | None,
+) -> NDArray[np.float64] | None:
+    """The direction a cross's or insert's final place may move to clear the posts.
+
+    An insert's: its channel's axis (normal to the line through the channel's posts),
+    pointing away from the holding arm (past the channel, never back out of it); a cross's:
+    from its post to the place. None for a stretch, a place that is held after, an unknown
+    ``target`` (a fixture point's name) or a degenerate geometry.
+    """
+    if action.kind == "stretch" or action.hold_after:
+        return None
+    point = next((p for p in posts if p.name == target), None)
+    if point is None:
+        return None
+    place = np.asarray(action.place_xy, dtype=float)[:2]
+    here = np.asarray(point.position, dtype=float)
+    if action.kind == "insert":
+        pair = [np.asarray(p.position, float) for p in posts if p.fixture == point.fixture]
+        if len(pair) != 2:
+            return None
+        gap = pair[1] - pair[0]
+        centre = (pair[0] + pair[1]) / 2
+        axis = np.array([-gap[1], gap[0]])
+        ref = centre - np.asarray(holder_xy, float)[:2] if holder_xy is not None else place - centre
+        if float(axis @ ref) < 0:
+            axis = -axis
+    else:
+        axis = place - here
+    size = float(np.linalg.norm(axis))
+    return axis / size if np.isfinite(size) and size > 1e-6 else None
+
+
 def give_and_carry_on(
     robots: Sequence[Robot],
     mover: int,
     place_xy: Sequence[float],
     lift: float | None,
     tether: tuple[NDArray[np.float64], float] | None = None,
+    along: NDArray[np.float64] | None = None,
 ) -> float:
     """After robot ``mover``'s carry stopped on its wrist forces while another arm holds the
     cable: that arm yields :data:`GIVE_STEP` along the force its own wrist feels (the pull of
@@ -139,7 +176,8 @@ def give_and_carry_on(
 
     ``tether``: (anchor, radius) from :func:`give_tether`; a give never takes the holder
     further than ``radius`` from ``anchor`` (or than it already is), and one shorter than
-    :data:`GIVE_MIN_STEP` is not made. None: no such bound.
+    :data:`GIVE_MIN_STEP` is not made. None: no such bound. ``along``: as for
+    :func:`execute_action`'s place.
     """
     robot = robots[mover]
     gave = 0.0
@@ -165,8 +203,18 @@ def give_and_carry_on(
         to = here[:2] + step * pull / size
         holder.move(np.array([[to[0], to[1], here[2]]]))
         gave += step
-        robot.place(float(place_xy[0]), float(place_xy[1]), lift)
+        _place(robot, place_xy, lift, along)
     return gave
+
+
+def _place(
+    robot: Robot, xy: Sequence[float], lift: float | None, along: NDArray[np.float64] | None
+) -> None:
+    """``robot.place``; the ``along`` direction only for an arm given one (axis place shift)."""
+    if along is None:
+        robot.place(float(xy[0]), float(xy[1]), lift)
+    else:
+        robot.place(float(xy[0]), float(xy[1]), lift, along=along)  # type: ignore[call-arg]
 
 
 def execute_action(
@@ -177,6 +225,7 @@ def execute_action(
     posts: Sequence[FixturePoint] = (),
     give: bool = False,
     clamp_length: float = 0.0,
+    shift_target: str | None = None,
 ) -> ActionOutcome:
     """Pick, carry and place one action with robot ``action.robot``.
 
@@ -191,6 +240,9 @@ def execute_action(
             makes that arm give (:func:`give_and_carry_on`; force-limited arms), tethered to
             the clamp (:func:`give_tether`).
         clamp_length: the clamped length at the cable's fixed end, m (for the tether).
+        shift_target: the step's fixture point, for an arm whose places move only along an
+            axis (``place_shift_mode="axis"``): the final place of a cross or insert is given
+            :func:`place_axis`'s direction. None: no direction is given.
 
     Returns:
         The grasp result and the pick height used; on a failed grasp nothing else moved.
@@ -205,13 +257,17 @@ def execute_action(
         grasp = robot.pick(x, y, action.pick_yaw, lift, height=height)
     if not grasp.success:
         return ActionOutcome(grasp, height)
-    robot.place(action.place_xy[0], action.place_xy[1], lift)
+    holders = [r for i, r in enumerate(robots) if i != action.robot and r.holding]
+    along = None
+    if shift_target is not None:
+        holder_xy = np.asarray(holders[0].position)[:2] if holders else None
+        along = place_axis(action, posts, shift_target, holder_xy)
+    _place(robot, action.place_xy, lift, along)
     shifted = float(getattr(robot, "place_shifted", 0.0))
     gave = 0.0
-    holders = [r for i, r in enumerate(robots) if i != action.robot and r.holding]
     if give and holders and not action.hold_after:
         tether = give_tether(nodes, np.asarray(holders[0].position)[:2], clamp_length)
-        gave = give_and_carry_on(robots, action.robot, action.place_xy, lift, tether)
+        gave = give_and_carry_on(robots, action.robot, action.place_xy, lift, tether, along)
     if action.hold_after:
         robot.hold()
     return ActionOutcome(grasp, height, gave, shifted)

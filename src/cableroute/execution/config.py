@@ -85,6 +85,10 @@ PLACE_SHIFT = 0.0
 3 cm routed fewer `hard` training seeds, docs/decisions.md, "Places moved off the posts")."""
 
 
+PLACE_SHIFT_MODES = ("ring", "axis")
+"""How ``ExecutionConfig.place_shift`` moves a place (see ``place_shift_mode``)."""
+
+
 RETRY_BUDGET = 10
 """Default closed-loop retry budget: steps beyond the initial plan. On 179 hard training
 scenarios the heatmap routed 79 within 3, 94 within 6 and 104 within 10 (docs/decisions.md,
@@ -159,6 +163,10 @@ class ExecutionConfig:
             nearest point at most this far where the closed jaws clear every post, found from
             the fixtures' known positions (:func:`~cableroute.core.gripper.clear_descent`;
             beyond the paper; 0: off).
+        place_shift_mode: ``"ring"``: any place over a post moves, in any direction;
+            ``"axis"``: only the final place of a cross or insert, and only along its channel's
+            axis away from the holder (a cross: away from its post;
+            :func:`~cableroute.execution.actions.place_axis`).
         far_off_fallback: the registered policy (:mod:`cableroute.primitives.registry`) whose
             action is executed instead when a policy flags its own prediction as far off
             (failure mode C's "far-off prediction"; the learned action is kept in the new
@@ -192,6 +200,7 @@ class ExecutionConfig:
     reach_taut: float = 0.95
     stretch_standoff: float = STRETCH_STANDOFF
     place_shift: float = PLACE_SHIFT
+    place_shift_mode: str = "ring"
     far_off_fallback: str = ""
     retry_fallback: str = ""
 
@@ -209,6 +218,11 @@ class ExecutionConfig:
         if not (math.isfinite(self.place_shift) and 0 <= self.place_shift <= 0.1):
             raise CableRouteError(
                 f"place_shift must be a finite distance in 0..0.1 m, got {self.place_shift}"
+            )
+        if self.place_shift_mode not in PLACE_SHIFT_MODES:
+            raise CableRouteError(
+                f"place_shift_mode must be one of {PLACE_SHIFT_MODES}, "
+                f"got {self.place_shift_mode!r:.40}"
             )
         if not (math.isfinite(self.min_confidence) and 0 <= self.min_confidence <= 1):
             raise CableRouteError(f"min_confidence must be in [0, 1], got {self.min_confidence}")

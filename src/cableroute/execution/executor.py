@@ -344,6 +344,7 @@ class Executor:
                 self.fixture_points,
                 give=self.config.force_limit,
                 clamp_length=self.clamp_length,
+                shift_target=step.fixture if self.config.place_shift_mode == "axis" else None,
             )
             grasp = done.grasp
             rec.grasps.append(

@@ -103,6 +103,9 @@ class MotionLimits:
             the nearest point at most this far where it does not
             (:func:`~cableroute.core.gripper.clear_descent`), m (0: off; the descent then
             stops on the post top and the cable is let go there).
+        place_shift_mode: ``"ring"``: every place over a post may move, in any direction;
+            ``"axis"``: only a place given a direction (:meth:`SimRobot.place`'s ``along``)
+            moves, along it.
         noise: the wrist sensor's noise model.
     """
 
@@ -128,6 +131,7 @@ class MotionLimits:
     post_margin: float = 0.01
     finger_radius: float = 0.025
     place_shift: float = PLACE_SHIFT
+    place_shift_mode: str = "ring"
     noise: WristNoise = field(default_factory=WristNoise)
 
     @classmethod
@@ -537,12 +541,19 @@ class SimRobot:
             self._set_jaw((1 - s) * open_half + s * closed)
             w.step(1)
 
-    def place(self, x: float, y: float, lift: float | None = None) -> None:
+    def place(
+        self,
+        x: float,
+        y: float,
+        lift: float | None = None,
+        along: NDArray[np.floating] | None = None,
+    ) -> None:
         """Carry the cable at lift height to above (x, y), then lower it onto the table.
 
         ``lift``: carrying height, m (default: the height the pick lifted to). With
         ``limits.place_shift`` a place over a post moves first (``place_shifted``: how far, m,
-        for the last place). The descent is
+        for the last place): in any direction, or, with ``limits.place_shift_mode`` ``"axis"``,
+        only along ``along`` (a (2,) direction; None: the place stays). The descent is
         a guarded move: it stops where the held cable or the gripper lands on something (the
         wrist's upward force grows by ``limits.place_touch_force``). After a protective or a
         collision stop the arm yields back along its path (:meth:`_yield`); a stop during the
@@ -553,7 +564,8 @@ class SimRobot:
         here = self.position
         lift = max(float(here[2]), self.grasp_height) if lift is None else float(lift)
         self.place_shifted = 0.0
-        if self.limits.place_shift > 0:
+        axis = self.limits.place_shift_mode == "axis"
+        if self.limits.place_shift > 0 and (along is not None or not axis):
             clear = clear_descent(
                 np.array([x, y]),
                 lift,
@@ -563,6 +575,7 @@ class SimRobot:
                 self._scene,
                 max_shift=self.limits.place_shift,
                 tolerance=self.limits.contact_tolerance,
+                along=along if axis else None,
             )
             if clear is not None:
                 self.place_shifted = float(np.hypot(clear[0] - x, clear[1] - y))

@@ -38,7 +38,9 @@ def motion_limits(config: ExecutionConfig, max_tension: float | None = None) -> 
     """The simulated arms' motion limits under an execution config (its robot limits, capped
     at the cable's rated ``max_tension``, N)."""
     return MotionLimits.from_robot_limits(
-        config.robot_limits(max_tension), place_shift=config.place_shift
+        config.robot_limits(max_tension),
+        place_shift=config.place_shift,
+        place_shift_mode=config.place_shift_mode,
     )
 
 
