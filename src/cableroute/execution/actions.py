@@ -257,14 +257,15 @@ def execute_action(
         grasp = robot.pick(x, y, action.pick_yaw, lift, height=height)
     if not grasp.success:
         return ActionOutcome(grasp, height)
-    holders = [r for i, r in enumerate(robots) if i != action.robot and r.holding]
     along = None
     if shift_target is not None:
-        holder_xy = np.asarray(holders[0].position)[:2] if holders else None
+        holding = [r for i, r in enumerate(robots) if i != action.robot and r.holding]
+        holder_xy = np.asarray(holding[0].position)[:2] if holding else None
         along = place_axis(action, posts, shift_target, holder_xy)
     _place(robot, action.place_xy, lift, along)
     shifted = float(getattr(robot, "place_shifted", 0.0))
     gave = 0.0
+    holders = [r for i, r in enumerate(robots) if i != action.robot and r.holding]
     if give and holders and not action.hold_after:
         tether = give_tether(nodes, np.asarray(holders[0].position)[:2], clamp_length)
         gave = give_and_carry_on(robots, action.robot, action.place_xy, lift, tether, along)
