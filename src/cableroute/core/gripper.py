@@ -17,6 +17,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from cableroute.core.errors import GeometryError
+from cableroute.core.geometry import float_array
+
 FINGER_HALF = (0.004, 0.009, 0.022)
 """Half-sizes of one finger box, m (x: thickness across the jaw, y: width along the cable, z: length)."""
 JAW_OPEN_HALF = 0.017
@@ -187,10 +190,10 @@ def clear_descent(
         angles = np.linspace(0.0, 2 * np.pi, directions, endpoint=False)
         ring = np.stack([np.cos(angles), np.sin(angles)], axis=1)
     else:
-        a = np.asarray(along, dtype=float).reshape(2)
-        size = float(np.linalg.norm(a))
+        a = float_array(along, "along", GeometryError)
+        size = float(np.linalg.norm(a)) if a.shape == (2,) else 0.0
         if not (np.isfinite(size) and size > 0):
-            raise ValueError(f"along must be a finite non-zero direction, got {a}")
+            raise GeometryError(f"along must be a finite non-zero (2,) direction, got {a!r:.60}")
         ring = (a / size)[None]
     rings = [np.zeros((1, 2))] + [r * ring for r in np.arange(step, max_shift + 1e-9, step)]
     for offsets in rings:

@@ -139,7 +139,6 @@ def place_axis(
     if point is None:
         return None
     place = np.asarray(action.place_xy, dtype=float)[:2]
-    here = np.asarray(point.position, dtype=float)
     if action.kind == "insert":
         pair = [np.asarray(p.position, float) for p in posts if p.fixture == point.fixture]
         if len(pair) != 2:
@@ -151,7 +150,7 @@ def place_axis(
         if float(axis @ ref) < 0:
             axis = -axis
     else:
-        axis = place - here
+        axis = place - np.asarray(point.position, dtype=float)
     size = float(np.linalg.norm(axis))
     return axis / size if np.isfinite(size) and size > 1e-6 else None
 
@@ -182,7 +181,7 @@ def give_and_carry_on(
     robot = robots[mover]
     gave = 0.0
     for _ in range(GIVE_TRIES):
-        holders = [r for i, r in enumerate(robots) if i != mover and r.holding]
+        holders = _holders(robots, mover)
         if not (robot.holding and robot.safety_stopped and robot.stop_reason == "force"):
             break
         if not holders:
@@ -205,6 +204,11 @@ def give_and_carry_on(
         gave += step
         _place(robot, place_xy, lift, along)
     return gave
+
+
+def _holders(robots: Sequence[Robot], mover: int) -> list[Robot]:
+    """The arms other than ``mover`` that hold the cable now."""
+    return [r for i, r in enumerate(robots) if i != mover and r.holding]
 
 
 def _place(
@@ -259,13 +263,13 @@ def execute_action(
         return ActionOutcome(grasp, height)
     along = None
     if shift_target is not None:
-        holding = [r for i, r in enumerate(robots) if i != action.robot and r.holding]
+        holding = _holders(robots, action.robot)
         holder_xy = np.asarray(holding[0].position)[:2] if holding else None
         along = place_axis(action, posts, shift_target, holder_xy)
     _place(robot, action.place_xy, lift, along)
     shifted = float(getattr(robot, "place_shifted", 0.0))
     gave = 0.0
-    holders = [r for i, r in enumerate(robots) if i != action.robot and r.holding]
+    holders = _holders(robots, action.robot)  # after the carry: a grasp may have slipped
     if give and holders and not action.hold_after:
         tether = give_tether(nodes, np.asarray(holders[0].position)[:2], clamp_length)
         gave = give_and_carry_on(robots, action.robot, action.place_xy, lift, tether, along)
